@@ -1,0 +1,263 @@
+//! The environment's configuration: every constant of env-model.md section 1, with the preset
+//! `paper` as default. Values are in SI units unless the field name says otherwise.
+
+use crate::validate;
+use serde::{Deserialize, Serialize};
+
+/// The named base configuration. Only `paper` exists; every field may be overridden.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// env-model.md section 1.
+    #[default]
+    Paper,
+}
+
+/// The propagation environment of Al-Hourani et al. (2014), setting `los_a`, `los_b`,
+/// `eta_los_db`, `eta_nlos_db` unless those are given.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Propagation {
+    /// a 4.88, b 0.43, eta 0.1 / 21 dB (the paper's pair).
+    #[default]
+    Suburban,
+    /// a 9.61, b 0.16, eta 1.0 / 20 dB.
+    Urban,
+    /// a 12.08, b 0.11, eta 1.6 / 23 dB.
+    DenseUrban,
+    /// a 27.23, b 0.08, eta 2.3 / 34 dB.
+    HighRise,
+}
+
+impl Propagation {
+    /// (a, b, eta_LoS dB, eta_NLoS dB).
+    pub fn parameters(self) -> (f64, f64, f64, f64) {
+        match self {
+            Propagation::Suburban => (4.88, 0.43, 0.1, 21.0),
+            Propagation::Urban => (9.61, 0.16, 1.0, 20.0),
+            Propagation::DenseUrban => (12.08, 0.11, 1.6, 23.0),
+            Propagation::HighRise => (27.23, 0.08, 2.3, 34.0),
+        }
+    }
+}
+
+/// A uniform distribution over [min, max].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct UniformRange {
+    /// Lower bound.
+    pub min: f64,
+    /// Upper bound (>= min).
+    pub max: f64,
+}
+
+impl<'de> Deserialize<'de> for UniformRange {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Raw {
+            min: f64,
+            max: f64,
+        }
+        let r = Raw::deserialize(d)?;
+        if !(r.min.is_finite() && r.max.is_finite() && r.min > 0.0 && r.min <= r.max) {
+            return Err(serde::de::Error::custom(format!(
+                "needs finite 0 < min <= max, got min {} and max {}",
+                r.min, r.max
+            )));
+        }
+        Ok(UniformRange { min: r.min, max: r.max })
+    }
+}
+
+/// The UAV-MEC environment's configuration (env-model.md section 1). `Default` is the preset
+/// `paper`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    /// The base configuration the other fields override.
+    pub preset: Preset,
+    /// Area width and height x_max, y_max (m).
+    #[serde(deserialize_with = "validate::positive_pair")]
+    pub area_m: [f64; 2],
+    /// Flight altitude H (m).
+    #[serde(deserialize_with = "validate::positive")]
+    pub altitude_m: f64,
+    /// Maximum speed v_max (m/s).
+    #[serde(deserialize_with = "validate::positive")]
+    pub max_speed_mps: f64,
+    /// Slot length tau (s).
+    #[serde(deserialize_with = "validate::positive")]
+    pub slot_s: f64,
+    /// Slots per episode T.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub slots: usize,
+    /// Number of ground devices N.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub gds: usize,
+    /// Half-aperture angle from nadir theta_max (rad); coverage radius is H tan(theta_max).
+    #[serde(deserialize_with = "validate::positive")]
+    pub max_elevation_off_nadir_rad: f64,
+    /// Uplink bandwidth B (Hz).
+    #[serde(deserialize_with = "validate::positive")]
+    pub bandwidth_hz: f64,
+    /// Carrier frequency f (Hz).
+    #[serde(deserialize_with = "validate::positive")]
+    pub carrier_hz: f64,
+    /// Propagation environment for the LoS model's defaults.
+    pub propagation: Propagation,
+    /// LoS model parameter a (from `propagation` if absent).
+    pub los_a: Option<f64>,
+    /// LoS model parameter b (from `propagation` if absent).
+    pub los_b: Option<f64>,
+    /// Excess path loss in LoS (dB; from `propagation` if absent).
+    pub eta_los_db: Option<f64>,
+    /// Excess path loss in NLoS (dB; from `propagation` if absent).
+    pub eta_nlos_db: Option<f64>,
+    /// GD transmit power P_tran (W).
+    #[serde(deserialize_with = "validate::positive")]
+    pub tx_power_w: f64,
+    /// Total noise power sigma^2 over the band (dBm).
+    #[serde(deserialize_with = "validate::finite")]
+    pub noise_power_dbm: f64,
+    /// UAV receive power P_RX (W).
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub rx_power_w: f64,
+    /// Effective switched capacitance kappa of the UAV's CPU.
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub kappa: f64,
+    /// UAV CPU frequency f_U (cycles/s).
+    #[serde(deserialize_with = "validate::positive")]
+    pub cpu_hz: f64,
+    /// Task size O (bits), uniform.
+    pub task_bits: UniformRange,
+    /// Computing density mu (cycles/bit), uniform.
+    pub cycles_per_bit: UniformRange,
+    /// Probability that a GD generates a task in a slot, p.
+    #[serde(deserialize_with = "validate::probability")]
+    pub arrival_prob: f64,
+    /// Air density rho (kg/m^3).
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub air_density: f64,
+    /// Rotor disc area A (m^2).
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub rotor_area_m2: f64,
+    /// Rotor solidity s.
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub solidity: f64,
+    /// Fuselage drag ratio d0.
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub drag_ratio: f64,
+    /// Blade profile power in hover P1 (W).
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub blade_power_w: f64,
+    /// Induced power in hover P2 (W).
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub induced_power_w: f64,
+    /// Rotor blade tip speed v_tip (m/s).
+    #[serde(deserialize_with = "validate::positive")]
+    pub tip_speed_mps: f64,
+    /// Mean rotor induced velocity in hover v0 (m/s).
+    #[serde(deserialize_with = "validate::positive")]
+    pub hover_induced_velocity_mps: f64,
+    /// Penalty W for a move that leaves the area, in scaled reward units, added to each component.
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub penalty: f64,
+    /// Delay scale D_ref of the reward (task-s).
+    #[serde(deserialize_with = "validate::positive")]
+    pub delay_scale: f64,
+    /// Energy scale E_ref of the reward (J).
+    #[serde(deserialize_with = "validate::positive")]
+    pub energy_scale: f64,
+    /// Run the UAV queue empty after the horizon (compute only) for exact per-task delays.
+    pub drain: bool,
+    /// Append each GD's position relative to the UAV to the observation.
+    pub observe_gd_positions: bool,
+    /// Speed of light c (m/s).
+    #[serde(deserialize_with = "validate::positive")]
+    pub speed_of_light_mps: f64,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig {
+            preset: Preset::Paper,
+            area_m: [1000.0, 1000.0],
+            altitude_m: 100.0,
+            max_speed_mps: 30.0,
+            slot_s: 1.0,
+            slots: 300,
+            gds: 10,
+            max_elevation_off_nadir_rad: std::f64::consts::FRAC_PI_4,
+            bandwidth_hz: 10e6,
+            carrier_hz: 2e9,
+            propagation: Propagation::Suburban,
+            los_a: None,
+            los_b: None,
+            eta_los_db: None,
+            eta_nlos_db: None,
+            tx_power_w: 0.1,
+            noise_power_dbm: -100.0,
+            rx_power_w: 0.1,
+            kappa: 1e-28,
+            cpu_hz: 3e9,
+            task_bits: UniformRange { min: 1e6, max: 5e6 },
+            cycles_per_bit: UniformRange { min: 100.0, max: 200.0 },
+            arrival_prob: 0.5,
+            air_density: 1.225,
+            rotor_area_m2: 0.503,
+            solidity: 0.05,
+            drag_ratio: 0.6,
+            blade_power_w: 79.8563,
+            induced_power_w: 88.6279,
+            tip_speed_mps: 120.0,
+            hover_induced_velocity_mps: 4.03,
+            penalty: 10.0,
+            delay_scale: 500.0,
+            energy_scale: 200.0,
+            drain: false,
+            observe_gd_positions: false,
+            speed_of_light_mps: 3e8,
+        }
+    }
+}
+
+impl EnvConfig {
+    /// The configuration with the LoS parameters filled in from `propagation`.
+    pub fn resolved(&self) -> EnvConfig {
+        let (a, b, el, en) = self.propagation.parameters();
+        let mut c = self.clone();
+        c.los_a.get_or_insert(a);
+        c.los_b.get_or_insert(b);
+        c.eta_los_db.get_or_insert(el);
+        c.eta_nlos_db.get_or_insert(en);
+        c
+    }
+
+    /// Checks the constraints that span several fields. The message names the field.
+    pub fn check(&self) -> Result<(), (String, String)> {
+        if self.max_elevation_off_nadir_rad >= std::f64::consts::FRAC_PI_2 {
+            return Err((
+                "max_elevation_off_nadir_rad".into(),
+                format!("must be below pi/2, got {}", self.max_elevation_off_nadir_rad),
+            ));
+        }
+        for (k, v) in [
+            ("los_a", self.los_a),
+            ("los_b", self.los_b),
+            ("eta_los_db", self.eta_los_db),
+            ("eta_nlos_db", self.eta_nlos_db),
+        ] {
+            if let Some(x) = v {
+                if !x.is_finite() || (k.starts_with("los") && x <= 0.0) {
+                    return Err((k.into(), format!("must be a finite number > 0, got {x}")));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of observation values: 5 + 2N, or 5 + 4N with `observe_gd_positions`.
+    pub fn obs_dim(&self) -> usize {
+        5 + if self.observe_gd_positions { 4 } else { 2 } * self.gds
+    }
+}

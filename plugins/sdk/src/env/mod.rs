@@ -1,0 +1,8 @@
+//! The UAV-MEC environment of `docs/env-model.md`: configuration, physics and the simulator.
+
+mod config;
+pub mod physics;
+mod sim;
+
+pub use config::{EnvConfig, Preset, Propagation, UniformRange};
+pub use sim::{EpisodeStats, SlotOutcome, StepError, UavMecEnv};

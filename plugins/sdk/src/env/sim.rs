@@ -1,0 +1,632 @@
+//! The slot-by-slot simulator of env-model.md section 2.
+
+use super::physics::Physics;
+use super::EnvConfig;
+use crate::learner::DirectControl;
+use crate::rng::{stream_rng, SimRng};
+use crate::scheduler::{is_permutation, QueuedTask, Scheduler};
+use crate::trajectory::MapContext;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::sync::Arc;
+use thiserror::Error;
+
+/// Why a step could not be taken.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum StepError {
+    /// The scheduler's order is not a permutation of the queue.
+    #[error("scheduler `{0}` returned an order that is not a permutation of its queue")]
+    BadOrder(String),
+    /// `step` after the last slot.
+    #[error("the episode is over: reset the environment first")]
+    EpisodeOver,
+}
+
+/// What one slot cost.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SlotOutcome {
+    /// The reward vector (-D_t / D_ref, -E_t / E_ref), minus the penalty W on each component.
+    pub reward: [f64; 2],
+    /// D_t: task-seconds accrued in the slot.
+    pub delay_task_s: f64,
+    /// E_t: UAV energy of the slot (J).
+    pub energy_j: f64,
+    /// True when the move would have left the area (the UAV hovered instead).
+    pub penalised: bool,
+    /// True after the last slot.
+    pub done: bool,
+}
+
+/// The objectives and breakdowns of one episode.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeStats {
+    /// f1: total task delay (task-s); unfinished tasks count up to the horizon.
+    pub f1_task_s: f64,
+    /// f2: total UAV energy (J).
+    pub f2_j: f64,
+    /// Propulsion energy (J).
+    pub flight_j: f64,
+    /// Computing energy (J).
+    pub compute_j: f64,
+    /// Receiving energy (J).
+    pub receive_j: f64,
+    /// Tasks generated.
+    pub generated: u64,
+    /// Tasks uploaded to the UAV.
+    pub uploaded: u64,
+    /// Tasks completed.
+    pub completed: u64,
+    /// Tasks not completed at the end (at their GD, in the UAV queue or in service).
+    pub unfinished: u64,
+    /// Slots whose move would have left the area.
+    pub penalised_slots: u64,
+    /// Sum over completed tasks of completion minus generation time (s).
+    pub completed_delay_sum_s: f64,
+    /// Sum over uploaded tasks of their transmit time D^G2A (s).
+    pub g2a_sum_s: f64,
+    /// Sum of the episode's reward vectors.
+    pub reward_sum: [f64; 2],
+}
+
+impl EpisodeStats {
+    /// Mean delay of the completed tasks (s); 0 when none completed.
+    pub fn mean_task_delay_s(&self) -> f64 {
+        if self.completed == 0 {
+            0.0
+        } else {
+            self.completed_delay_sum_s / self.completed as f64
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+struct BufferedTask {
+    generated_s: f64,
+    bits_left: f64,
+    work_s: f64,
+    first_bit_s: f64,
+}
+
+#[derive(Clone, Debug, Default)]
+struct GdBuffer {
+    tasks: VecDeque<BufferedTask>,
+    bits: f64,
+}
+
+/// A task that has started on the CPU and had not completed at the current slot's start.
+#[derive(Clone, Copy, Debug)]
+struct Running {
+    start_s: f64,
+    end_s: f64,
+    generated_s: f64,
+}
+
+/// The UAV-MEC simulator: one UAV with an edge server over N GDs (env-model.md).
+///
+/// The GD map is fixed by the map seed given to [`UavMecEnv::new`]; [`UavMecEnv::reset`] starts
+/// an episode (UAV start, arrivals, the scheduler's draws) from an episode seed.
+pub struct UavMecEnv {
+    cfg: EnvConfig,
+    phys: Physics,
+    scheduler: Arc<dyn Scheduler>,
+    gd_pos: Vec<[f64; 2]>,
+    slot: usize,
+    uav: [f64; 2],
+    start: [f64; 2],
+    gds: Vec<GdBuffer>,
+    queue: Vec<QueuedTask>,
+    cpu_free_s: f64,
+    running: Option<Running>,
+    outstanding: u64,
+    seq: u64,
+    stats: EpisodeStats,
+    arrivals_rng: SimRng,
+    sched_rng: SimRng,
+    record_path: bool,
+    path: Vec<[f64; 2]>,
+    // scratch, reused every slot
+    order: Vec<usize>,
+    started: Vec<bool>,
+    eligible: Vec<(f64, f64, usize)>,
+    active: Vec<(usize, f64)>,
+    deduct_s: f64,
+}
+
+impl UavMecEnv {
+    /// A simulator for `cfg` whose GD positions are drawn (uniform over the area) from
+    /// `map_seed`, with `scheduler` ordering the UAV's queue. Call [`reset`](Self::reset) next.
+    pub fn new(cfg: &EnvConfig, map_seed: u64, scheduler: Arc<dyn Scheduler>) -> UavMecEnv {
+        let cfg = cfg.resolved();
+        let mut map_rng = stream_rng(map_seed, "gd-map", 0);
+        let gd_pos: Vec<[f64; 2]> = (0..cfg.gds)
+            .map(|_| {
+                [
+                    map_rng.random::<f64>() * cfg.area_m[0],
+                    map_rng.random::<f64>() * cfg.area_m[1],
+                ]
+            })
+            .collect();
+        let n = cfg.gds;
+        UavMecEnv {
+            phys: Physics::new(&cfg),
+            scheduler,
+            gd_pos,
+            slot: 0,
+            uav: [0.0, 0.0],
+            start: [0.0, 0.0],
+            gds: vec![GdBuffer::default(); n],
+            queue: Vec::with_capacity(64),
+            cpu_free_s: 0.0,
+            running: None,
+            outstanding: 0,
+            seq: 0,
+            stats: EpisodeStats::default(),
+            arrivals_rng: stream_rng(0, "arrivals", 0),
+            sched_rng: stream_rng(0, "scheduler", 0),
+            record_path: false,
+            path: Vec::new(),
+            order: Vec::with_capacity(64),
+            started: Vec::with_capacity(64),
+            eligible: Vec::with_capacity(n),
+            active: Vec::with_capacity(n),
+            deduct_s: 0.0,
+            cfg,
+        }
+    }
+
+    /// Records the UAV's position at every slot (for trajectory plots) when `on`.
+    pub fn set_record_path(&mut self, on: bool) {
+        self.record_path = on;
+    }
+
+    /// Starts an episode: the UAV's start position (uniform over the area), the task arrivals
+    /// and the scheduler's draws all come from `episode_seed`. The first slot's arrivals are
+    /// drawn here, so the first observation shows them.
+    pub fn reset(&mut self, episode_seed: u64) {
+        self.arrivals_rng = stream_rng(episode_seed, "arrivals", 0);
+        self.sched_rng = stream_rng(episode_seed, "scheduler", 0);
+        self.uav = [
+            self.arrivals_rng.random::<f64>() * self.cfg.area_m[0],
+            self.arrivals_rng.random::<f64>() * self.cfg.area_m[1],
+        ];
+        self.start = self.uav;
+        self.slot = 0;
+        for g in &mut self.gds {
+            g.tasks.clear();
+            g.bits = 0.0;
+        }
+        self.queue.clear();
+        self.cpu_free_s = 0.0;
+        self.running = None;
+        self.outstanding = 0;
+        self.seq = 0;
+        self.stats = EpisodeStats::default();
+        self.path.clear();
+        if self.record_path {
+            self.path.push(self.uav);
+        }
+        self.arrivals();
+    }
+
+    /// The resolved configuration.
+    pub fn config(&self) -> &EnvConfig {
+        &self.cfg
+    }
+
+    /// The channel and power model.
+    pub fn physics(&self) -> &Physics {
+        &self.phys
+    }
+
+    /// GD positions (m).
+    pub fn gd_positions(&self) -> &[[f64; 2]] {
+        &self.gd_pos
+    }
+
+    /// The UAV's current position (m).
+    pub fn uav_position(&self) -> [f64; 2] {
+        self.uav
+    }
+
+    /// The current slot index t (the next slot to run).
+    pub fn slot(&self) -> usize {
+        self.slot
+    }
+
+    /// True once all T slots have run.
+    pub fn is_done(&self) -> bool {
+        self.slot >= self.cfg.slots
+    }
+
+    /// The episode's statistics so far.
+    pub fn stats(&self) -> &EpisodeStats {
+        &self.stats
+    }
+
+    /// The UAV's positions at the start of every slot and after the last (when recording).
+    pub fn path(&self) -> &[[f64; 2]] {
+        &self.path
+    }
+
+    /// Number of tasks waiting in GD `i`'s buffer.
+    pub fn buffered_tasks(&self, i: usize) -> usize {
+        self.gds[i].tasks.len()
+    }
+
+    /// Number of tasks in the UAV queue, not yet started.
+    pub fn queued_tasks(&self) -> usize {
+        self.queue.len()
+    }
+
+    /// Horizontal distance from the UAV to GD `i` (m).
+    pub fn horizontal_distance(&self, i: usize) -> f64 {
+        let p = self.gd_pos[i];
+        (p[0] - self.uav[0]).hypot(p[1] - self.uav[1])
+    }
+
+    /// True when GD `i` has a task waiting and lies inside the coverage disc.
+    pub fn is_eligible(&self, i: usize) -> bool {
+        !self.gds[i].tasks.is_empty()
+            && self.horizontal_distance(i) <= self.phys.coverage_radius_m
+    }
+
+    /// The nearest eligible GD, if any (ties by index).
+    pub fn nearest_eligible(&self) -> Option<usize> {
+        let mut best: Option<(f64, usize)> = None;
+        for i in 0..self.gd_pos.len() {
+            if self.gds[i].tasks.is_empty() {
+                continue;
+            }
+            let d = self.horizontal_distance(i);
+            if d <= self.phys.coverage_radius_m && best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, i));
+            }
+        }
+        best.map(|(_, i)| i)
+    }
+
+    /// What a trajectory sees at the start of this episode.
+    pub fn map_context(&self) -> MapContext<'_> {
+        MapContext {
+            area_m: self.cfg.area_m,
+            gd_positions: &self.gd_pos,
+            start_m: self.start,
+            max_step_m: self.cfg.max_speed_mps * self.cfg.slot_s,
+            slot_s: self.cfg.slot_s,
+            coverage_radius_m: self.phys.coverage_radius_m,
+        }
+    }
+
+    /// Observation size (5 + 2N, or 5 + 4N with `observe_gd_positions`).
+    pub fn obs_dim(&self) -> usize {
+        self.cfg.obs_dim()
+    }
+
+    /// Writes the observation of env-model.md ("Observation") into `out` (length `obs_dim`).
+    pub fn observe(&self, out: &mut [f32]) {
+        let c = &self.cfg;
+        let t0 = self.slot as f64 * c.slot_s;
+        let horizon = c.slots as f64 * c.slot_s;
+        let in_service = usize::from(self.running.is_some_and(|r| r.end_s > t0));
+        out[0] = (self.uav[0] / c.area_m[0]) as f32;
+        out[1] = (self.uav[1] / c.area_m[1]) as f32;
+        out[2] = (self.slot as f64 / c.slots as f64) as f32;
+        out[3] = ((self.queue.len() + in_service) as f64 / 50.0).min(1.0) as f32;
+        out[4] = ((self.cpu_free_s - t0).max(0.0) / c.slot_s).min(1.0) as f32;
+        let n = self.gd_pos.len();
+        for (i, g) in self.gds.iter().enumerate() {
+            let age = g.tasks.front().map_or(0.0, |h| (t0 - h.generated_s) / horizon);
+            out[5 + 2 * i] = age as f32;
+            out[6 + 2 * i] = (g.bits / 20e6).min(1.0) as f32;
+        }
+        if c.observe_gd_positions {
+            for (i, p) in self.gd_pos.iter().enumerate() {
+                out[5 + 2 * n + 2 * i] = ((p[0] - self.uav[0]) / c.area_m[0]) as f32;
+                out[6 + 2 * n + 2 * i] = ((p[1] - self.uav[1]) / c.area_m[1]) as f32;
+            }
+        }
+    }
+
+    /// Runs one slot under a box action a in [-1, 1]^3 (clipped): theta = pi (a1 + 1),
+    /// d = v_max tau (a2 + 1) / 2, alpha = (a3 + 1) / 2 sets how many eligible GDs upload,
+    /// oldest head task first (env-model.md, steps 2-3).
+    pub fn step(&mut self, action: [f64; 3]) -> Result<SlotOutcome, StepError> {
+        if self.is_done() {
+            return Err(StepError::EpisodeOver);
+        }
+        let a = action.map(|x| if x.is_nan() { 0.0 } else { x.clamp(-1.0, 1.0) });
+        let heading = std::f64::consts::PI * (a[0] + 1.0);
+        let distance = self.cfg.max_speed_mps * self.cfg.slot_s * (a[1] + 1.0) / 2.0;
+        let alpha = (a[2] + 1.0) / 2.0;
+        let n = self.gd_pos.len();
+        let k_wanted = (alpha * n as f64 + 0.5).floor() as usize;
+        self.eligible.clear();
+        for i in 0..n {
+            if let Some(h) = self.gds[i].tasks.front() {
+                let d = self.horizontal_distance(i);
+                if d <= self.phys.coverage_radius_m {
+                    self.eligible.push((h.generated_s, d, i));
+                }
+            }
+        }
+        let k = k_wanted.min(self.eligible.len());
+        if k < self.eligible.len() {
+            self.eligible.sort_unstable_by(|x, y| {
+                x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1)).then(x.2.cmp(&y.2))
+            });
+        }
+        self.active.clear();
+        for j in 0..k {
+            let (_, d, i) = self.eligible[j];
+            self.active.push((i, self.phys.tx_power_w * self.phys.gain(d)));
+        }
+        self.run_slot(heading, distance)
+    }
+
+    /// Runs one slot under direct control (env-model.md step 3, for heuristic policies): the
+    /// given move, and the given GD uploads alone if it is eligible.
+    pub fn step_direct(&mut self, c: DirectControl) -> Result<SlotOutcome, StepError> {
+        if self.is_done() {
+            return Err(StepError::EpisodeOver);
+        }
+        self.active.clear();
+        if let Some(i) = c.serve {
+            if i < self.gd_pos.len() && self.is_eligible(i) {
+                let d = self.horizontal_distance(i);
+                self.active.push((i, self.phys.tx_power_w * self.phys.gain(d)));
+            }
+        }
+        let max_step = self.cfg.max_speed_mps * self.cfg.slot_s;
+        let dist = if c.distance_m.is_finite() { c.distance_m.clamp(0.0, max_step) } else { 0.0 };
+        let heading = if c.heading_rad.is_finite() { c.heading_rad } else { 0.0 };
+        self.run_slot(heading, dist)
+    }
+
+    /// Step 1: Bernoulli arrivals at every GD for the current slot.
+    fn arrivals(&mut self) {
+        let c = &self.cfg;
+        let t0 = self.slot as f64 * c.slot_s;
+        for g in &mut self.gds {
+            if self.arrivals_rng.random::<f64>() < c.arrival_prob {
+                let bits = c.task_bits.min
+                    + self.arrivals_rng.random::<f64>() * (c.task_bits.max - c.task_bits.min);
+                let mu = c.cycles_per_bit.min
+                    + self.arrivals_rng.random::<f64>()
+                        * (c.cycles_per_bit.max - c.cycles_per_bit.min);
+                g.tasks.push_back(BufferedTask {
+                    generated_s: t0,
+                    bits_left: bits,
+                    work_s: bits * mu / c.cpu_hz,
+                    first_bit_s: f64::NAN,
+                });
+                g.bits += bits;
+                self.outstanding += 1;
+                self.stats.generated += 1;
+            }
+        }
+    }
+
+    /// Steps 4-8 for the GDs in `self.active` and the given move.
+    fn run_slot(&mut self, heading: f64, distance: f64) -> Result<SlotOutcome, StepError> {
+        let tau = self.cfg.slot_s;
+        let t0 = self.slot as f64 * tau;
+        let t1 = t0 + tau;
+        let outstanding_at_start = self.outstanding;
+        self.deduct_s = 0.0;
+
+        let rx_time_s = self.uplink(t0, t1);
+        let busy_s = self.compute(t0, t1)?;
+
+        // Step 6: the move.
+        let q = [
+            self.uav[0] + distance * heading.cos(),
+            self.uav[1] + distance * heading.sin(),
+        ];
+        let inside = (0.0..=self.cfg.area_m[0]).contains(&q[0])
+            && (0.0..=self.cfg.area_m[1]).contains(&q[1]);
+        let speed = if inside {
+            self.uav = q;
+            distance / tau
+        } else {
+            0.0
+        };
+
+        // Step 7: the slot's costs.
+        let delay = outstanding_at_start as f64 * tau - self.deduct_s;
+        let compute_j = self.cfg.kappa * self.cfg.cpu_hz.powi(3) * busy_s;
+        let receive_j = self.cfg.rx_power_w * rx_time_s;
+        let flight_j = self.phys.propulsion_power_w(speed) * tau;
+        let energy = compute_j + receive_j + flight_j;
+        let pen = if inside { 0.0 } else { self.cfg.penalty };
+        let reward = [
+            -delay / self.cfg.delay_scale - pen,
+            -energy / self.cfg.energy_scale - pen,
+        ];
+        let s = &mut self.stats;
+        s.f1_task_s += delay;
+        s.f2_j += energy;
+        s.compute_j += compute_j;
+        s.receive_j += receive_j;
+        s.flight_j += flight_j;
+        s.penalised_slots += u64::from(!inside);
+        s.reward_sum[0] += reward[0];
+        s.reward_sum[1] += reward[1];
+
+        self.slot += 1;
+        if self.record_path {
+            self.path.push(self.uav);
+        }
+        let done = self.is_done();
+        if done {
+            self.finish();
+        } else {
+            self.arrivals();
+        }
+        Ok(SlotOutcome { reward, delay_task_s: delay, energy_j: energy, penalised: !inside, done })
+    }
+
+    /// Step 4: event-driven uplink of the GDs in `self.active` over [t0, t1), with the channel
+    /// frozen at the UAV's position. Returns the summed transmit time of the GDs (s).
+    fn uplink(&mut self, t0: f64, t1: f64) -> f64 {
+        let mut cursor = t0;
+        let mut rx_time = 0.0;
+        while !self.active.is_empty() && cursor < t1 {
+            let total: f64 = self.active.iter().map(|a| a.1).sum();
+            let mut dt = t1 - cursor;
+            for &(i, sig) in &self.active {
+                let rate = self.phys.rate_bps(sig, total - sig);
+                dt = dt.min(self.gds[i].bits / rate);
+            }
+            for k in 0..self.active.len() {
+                let (i, sig) = self.active[k];
+                let rate = self.phys.rate_bps(sig, total - sig);
+                self.stream(i, rate, cursor, dt);
+            }
+            rx_time += dt * self.active.len() as f64;
+            cursor += dt;
+            let gds = &self.gds;
+            self.active.retain(|&(i, _)| !gds[i].tasks.is_empty());
+        }
+        rx_time
+    }
+
+    /// Sends `rate * dt` bits of GD `i`'s buffer, FIFO, from time `cursor`; a task whose last
+    /// bit arrives joins the UAV queue at that time.
+    fn stream(&mut self, i: usize, rate: f64, cursor: f64, dt: f64) {
+        let mut budget = rate * dt;
+        let mut used_s = 0.0;
+        let g = &mut self.gds[i];
+        while let Some(head) = g.tasks.front_mut() {
+            if head.first_bit_s.is_nan() {
+                head.first_bit_s = cursor + used_s;
+            }
+            // A relative tolerance absorbs rounding in bits / rate * rate.
+            if head.bits_left <= budget * (1.0 + 1e-12) + 1e-9 {
+                used_s = (used_s + head.bits_left / rate).min(dt);
+                budget -= head.bits_left;
+                let arrival = cursor + used_s;
+                let t = g.tasks.pop_front().expect("head exists");
+                g.bits -= t.bits_left;
+                self.stats.uploaded += 1;
+                self.stats.g2a_sum_s += arrival - t.first_bit_s;
+                self.queue.push(QueuedTask {
+                    arrival_s: arrival,
+                    work_s: t.work_s,
+                    generated_s: t.generated_s,
+                    seq: self.seq,
+                    gd: i as u32,
+                });
+                self.seq += 1;
+            } else {
+                head.bits_left -= budget;
+                g.bits -= budget;
+                break;
+            }
+        }
+        if g.tasks.is_empty() || g.bits < 0.0 {
+            g.bits = g.tasks.iter().map(|t| t.bits_left).sum();
+        }
+    }
+
+    /// Step 5: the scheduler orders the queue and the CPU runs it through [t0, t1).
+    /// Returns the CPU's busy time inside the slot (s).
+    fn compute(&mut self, t0: f64, t1: f64) -> Result<f64, StepError> {
+        let mut busy = 0.0;
+        if let Some(r) = self.running {
+            busy += r.end_s.min(t1) - r.start_s.max(t0);
+            if r.end_s < t1 {
+                self.complete(r.end_s, r.generated_s, t1);
+                self.running = None;
+            }
+        }
+        if self.queue.is_empty() {
+            return Ok(busy);
+        }
+        let b = self.cpu_free_s.max(t0);
+        if b >= t1 {
+            return Ok(busy);
+        }
+        self.scheduler.order(&self.queue, b, &mut self.sched_rng, &mut self.order);
+        if !is_permutation(&self.order, self.queue.len()) {
+            return Err(StepError::BadOrder(self.scheduler.typetag_name().to_string()));
+        }
+        self.started.clear();
+        self.started.resize(self.queue.len(), false);
+        let mut prev = b;
+        for k in 0..self.order.len() {
+            let i = self.order[k];
+            let task = self.queue[i];
+            let s = prev.max(task.arrival_s);
+            if s >= t1 {
+                break;
+            }
+            let end = s + task.work_s;
+            busy += end.min(t1) - s;
+            if end < t1 {
+                self.complete(end, task.generated_s, t1);
+            } else {
+                self.running = Some(Running { start_s: s, end_s: end, generated_s: task.generated_s });
+            }
+            self.started[i] = true;
+            prev = end;
+        }
+        self.cpu_free_s = prev;
+        let started = &self.started;
+        let mut idx = 0;
+        self.queue.retain(|_| {
+            let keep = !started[idx];
+            idx += 1;
+            keep
+        });
+        Ok(busy)
+    }
+
+    /// Books a completion at `end_s` inside the slot ending at `t1`.
+    fn complete(&mut self, end_s: f64, generated_s: f64, t1: f64) {
+        self.deduct_s += t1 - end_s;
+        self.outstanding -= 1;
+        self.stats.completed += 1;
+        self.stats.completed_delay_sum_s += end_s - generated_s;
+    }
+
+    /// After the last slot: count what is left, or with `drain` run the UAV queue empty.
+    fn finish(&mut self) {
+        let horizon = self.cfg.slots as f64 * self.cfg.slot_s;
+        if self.cfg.drain {
+            let cpu_j_per_s = self.cfg.kappa * self.cfg.cpu_hz.powi(3);
+            let mut t = self.cpu_free_s.max(horizon);
+            if let Some(r) = self.running.take() {
+                let busy = r.end_s - r.start_s.max(horizon);
+                self.stats.compute_j += cpu_j_per_s * busy;
+                self.stats.f2_j += cpu_j_per_s * busy;
+                self.stats.f1_task_s += r.end_s - horizon;
+                self.outstanding -= 1;
+                self.stats.completed += 1;
+                self.stats.completed_delay_sum_s += r.end_s - r.generated_s;
+                t = t.max(r.end_s);
+            }
+            if !self.queue.is_empty() {
+                self.scheduler.order(&self.queue, t, &mut self.sched_rng, &mut self.order);
+                if !is_permutation(&self.order, self.queue.len()) {
+                    self.order.clear();
+                    self.order.extend(0..self.queue.len());
+                }
+                for &i in &self.order {
+                    let task = self.queue[i];
+                    let s = t.max(task.arrival_s);
+                    let end = s + task.work_s;
+                    self.stats.compute_j += cpu_j_per_s * task.work_s;
+                    self.stats.f2_j += cpu_j_per_s * task.work_s;
+                    self.stats.f1_task_s += end - horizon;
+                    self.outstanding -= 1;
+                    self.stats.completed += 1;
+                    self.stats.completed_delay_sum_s += end - task.generated_s;
+                    t = end;
+                }
+                self.queue.clear();
+            }
+        }
+        self.stats.unfinished = self.outstanding;
+    }
+}

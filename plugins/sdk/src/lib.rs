@@ -1,0 +1,38 @@
+//! What a mecbench plugin is written against: the plugin traits ([`Scheduler`], [`Trajectory`],
+//! [`Learner`]), the plugin registry, and the UAV-MEC simulator of `docs/env-model.md`.
+//!
+//! A plugin crate depends on this crate (plus `serde`, `typetag` and `inventory` for the derive
+//! and registration macros), implements one of the traits, and registers a description with
+//! [`register_plugin!`]. See the README's "Adding a plugin crate".
+
+pub mod env;
+pub mod error;
+pub mod learner;
+pub mod registry;
+pub mod rng;
+pub mod scheduler;
+pub mod trajectory;
+pub mod validate;
+
+pub use env::{EnvConfig, UavMecEnv};
+pub use error::PluginError;
+pub use learner::{DirectControl, HeuristicPolicy, Learner, LearnerInstance};
+pub use registry::{PluginInfo, PluginKind};
+pub use rng::{derive_seed, SimRng};
+pub use scheduler::{schedule_cost, QueuedTask, Scheduler};
+pub use trajectory::{MapContext, Move, Trajectory, TrajectoryPlan};
+
+#[doc(hidden)]
+pub use inventory;
+#[doc(hidden)]
+pub use serde_yaml;
+
+#[cfg(test)]
+mod tch_smoke {
+    /// Proves that libtorch is installed and linked: a tensor is made and summed.
+    #[test]
+    fn libtorch_creates_a_tensor() {
+        let t = tch::Tensor::from_slice(&[1.0f32, 2.0, 3.5]);
+        assert_eq!(t.sum(tch::Kind::Float).double_value(&[]), 6.5);
+    }
+}
