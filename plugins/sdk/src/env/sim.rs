@@ -630,3 +630,254 @@ impl UavMecEnv {
         self.stats.unfinished = self.outstanding;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scheduler::Scheduler;
+    use rand::SeedableRng;
+    use serde::{Deserialize, Serialize};
+
+    /// First come, first served by arrival, then upload order (a local copy so that the sdk's
+    /// tests need no plugin crate).
+    #[derive(Debug, Serialize, Deserialize)]
+    struct TestFifo;
+
+    #[typetag::serde(name = "sdk-test-fifo")]
+    impl Scheduler for TestFifo {
+        fn order(&self, q: &[QueuedTask], _b: f64, _r: &mut SimRng, o: &mut Vec<usize>) {
+            o.clear();
+            o.extend(0..q.len());
+            o.sort_by(|&a, &b| q[a].arrival_s.total_cmp(&q[b].arrival_s).then(q[a].seq.cmp(&q[b].seq)));
+        }
+    }
+
+    /// Reverses the order: a deliberately poor but valid scheduler.
+    #[derive(Debug, Serialize, Deserialize)]
+    struct TestLifo;
+
+    #[typetag::serde(name = "sdk-test-lifo")]
+    impl Scheduler for TestLifo {
+        fn order(&self, q: &[QueuedTask], _b: f64, _r: &mut SimRng, o: &mut Vec<usize>) {
+            o.clear();
+            o.extend((0..q.len()).rev());
+        }
+    }
+
+    fn env(cfg: &EnvConfig, seed: u64) -> UavMecEnv {
+        UavMecEnv::new(cfg, seed, Arc::new(TestFifo))
+    }
+
+    /// Sum over unfinished tasks of (horizon - generation time), and their count.
+    fn unfinished_ages(e: &UavMecEnv) -> (f64, u64) {
+        let horizon = e.cfg.slots as f64 * e.cfg.slot_s;
+        let mut sum = 0.0;
+        let mut n = 0;
+        for g in &e.gds {
+            for t in &g.tasks {
+                sum += horizon - t.generated_s;
+                n += 1;
+            }
+        }
+        for t in &e.queue {
+            sum += horizon - t.generated_s;
+            n += 1;
+        }
+        if let Some(r) = e.running {
+            sum += horizon - r.generated_s;
+            n += 1;
+        }
+        (sum, n)
+    }
+
+    fn run_random_episode(e: &mut UavMecEnv, seed: u64) {
+        let mut rng = SimRng::seed_from_u64(seed ^ 0xA5A5);
+        e.reset(seed);
+        while !e.is_done() {
+            let a = [
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            ];
+            e.step(a).expect("step");
+        }
+    }
+
+    fn close(a: f64, b: f64, rel: f64) -> bool {
+        (a - b).abs() <= rel * a.abs().max(b.abs()).max(1.0)
+    }
+
+    #[test]
+    fn conservation_over_many_seeds() {
+        // A small area and more GDs than usual so that uploads, queueing, multi-GD interference
+        // and penalised moves all happen.
+        let cfg = EnvConfig { area_m: [300.0, 300.0], gds: 6, slots: 120, ..EnvConfig::default() };
+        let mut any_penalty = false;
+        for seed in 0..200u64 {
+            let mut e = env(&cfg, seed);
+            run_random_episode(&mut e, seed);
+            let s = e.stats().clone();
+            // Every task is completed or unfinished; none lost or counted twice.
+            let (age_sum, n_left) = unfinished_ages(&e);
+            assert_eq!(s.generated, s.completed + s.unfinished, "seed {seed}");
+            assert_eq!(s.unfinished, n_left, "seed {seed}");
+            // f1 is each completed task's delay plus each unfinished task's age at the horizon.
+            assert!(close(s.f1_task_s, s.completed_delay_sum_s + age_sum, 1e-9), "seed {seed}");
+            // The energy breakdown adds up to f2.
+            assert!(close(s.flight_j + s.compute_j + s.receive_j, s.f2_j, 1e-12), "seed {seed}");
+            // The rewards sum to -(f1 / D_ref, f2 / E_ref) minus the penalties.
+            let pen = cfg.penalty * s.penalised_slots as f64;
+            assert!(close(s.reward_sum[0], -s.f1_task_s / cfg.delay_scale - pen, 1e-9));
+            assert!(close(s.reward_sum[1], -s.f2_j / cfg.energy_scale - pen, 1e-9));
+            any_penalty |= s.penalised_slots > 0;
+            assert!(s.uploaded >= s.completed);
+        }
+        assert!(any_penalty, "random moves in a small area should leave it sometimes");
+    }
+
+    #[test]
+    fn conservation_with_drain() {
+        let cfg = EnvConfig {
+            area_m: [150.0, 150.0],
+            gds: 4,
+            slots: 50,
+            drain: true,
+            ..EnvConfig::default()
+        };
+        for seed in 0..50u64 {
+            let mut e = env(&cfg, seed);
+            run_random_episode(&mut e, seed);
+            let s = e.stats().clone();
+            let (age_sum, n_left) = unfinished_ages(&e);
+            // With drain nothing is left on the UAV: only GD buffers hold unfinished tasks.
+            assert!(e.queue.is_empty() && e.running.is_none());
+            assert_eq!(s.generated, s.completed + s.unfinished);
+            assert_eq!(s.unfinished, n_left);
+            assert!(close(s.f1_task_s, s.completed_delay_sum_s + age_sum, 1e-9), "seed {seed}");
+            assert!(close(s.flight_j + s.compute_j + s.receive_j, s.f2_j, 1e-12));
+        }
+    }
+
+    #[test]
+    fn one_slot_by_hand() {
+        // One GD, one task per slot of exactly 1 Mbit at 100 cycles/bit, in an area so small
+        // that the GD is always covered. Slot 0: the task is generated at 0, uploads alone at the
+        // rate R(d^h) in 1e6 / R seconds, then computes for 1e6 * 100 / 3e9 s.
+        let cfg = EnvConfig {
+            area_m: [50.0, 50.0],
+            gds: 1,
+            arrival_prob: 1.0,
+            task_bits: crate::env::UniformRange { min: 1e6, max: 1e6 },
+            cycles_per_bit: crate::env::UniformRange { min: 100.0, max: 100.0 },
+            ..EnvConfig::default()
+        };
+        let mut e = env(&cfg, 7);
+        e.reset(3);
+        let dh = e.horizontal_distance(0);
+        assert!(dh <= 100.0);
+        let rate = e.physics().rate_alone_bps(dh);
+        let upload = 1e6 / rate;
+        let work = 1e6 * 100.0 / 3e9;
+        let out = e
+            .step_direct(DirectControl { heading_rad: 0.0, distance_m: 0.0, serve: Some(0) })
+            .expect("step");
+        // D_0 = the task's whole delay, upload + compute (it completes inside the slot).
+        assert!((out.delay_task_s - (upload + work)).abs() < 1e-12);
+        // E_0 = kappa f^3 work + P_RX upload + P(0) tau.
+        let expect_e = 1e-28 * 27e27 * work + 0.1 * upload + 168.4842;
+        assert!((out.energy_j - expect_e).abs() < 1e-3, "{} vs {expect_e}", out.energy_j);
+        assert!(!out.penalised);
+        assert_eq!(e.stats().completed, 1);
+        assert!((e.stats().g2a_sum_s - upload).abs() < 1e-12);
+    }
+
+    #[test]
+    fn leaving_the_area_is_penalised_and_hovers() {
+        let cfg = EnvConfig { gds: 1, arrival_prob: 0.0, ..EnvConfig::default() };
+        let mut e = env(&cfg, 1);
+        e.reset(1);
+        let p = e.uav_position();
+        // Fly 30 m towards -x from x < 30 m, or a huge distance: clipped to 30 m, then checked.
+        let heading = std::f64::consts::PI;
+        let far = p[0] + 1.0;
+        let out = e
+            .step_direct(DirectControl { heading_rad: heading, distance_m: far, serve: None })
+            .expect("step");
+        if p[0] < 30.0 {
+            assert!(out.penalised);
+            assert_eq!(e.uav_position(), p);
+            assert!((out.reward[0] - (-10.0)).abs() < 1e-12);
+            assert!((out.energy_j - 168.4842).abs() < 1e-3);
+        } else {
+            assert!(!out.penalised);
+            assert!((e.uav_position()[0] - (p[0] - 30.0)).abs() < 1e-9);
+            // P(30) tau = 356.28 J with nothing to compute or receive.
+            assert!((out.energy_j - 356.28).abs() < 0.01);
+        }
+    }
+
+    #[test]
+    fn alpha_sets_how_many_upload() {
+        // Four GDs in a tiny area, all eligible with one task each after the first arrivals.
+        let cfg = EnvConfig {
+            area_m: [20.0, 20.0],
+            gds: 4,
+            arrival_prob: 1.0,
+            slots: 2,
+            ..EnvConfig::default()
+        };
+        for (a3, expect) in [(-1.0, 0u64), (-0.5, 1), (0.0, 2), (1.0, 4)] {
+            // alpha = (a3 + 1) / 2; k = round(alpha * 4): 0, 1 (0.25 * 4 = 1), 2, 4.
+            let mut e = env(&cfg, 2);
+            e.reset(2);
+            e.step([0.0, -1.0, a3]).expect("step");
+            assert_eq!(e.stats().uploaded, expect, "a3 = {a3}");
+        }
+    }
+
+    #[test]
+    fn the_scheduler_changes_delay_not_the_arrivals() {
+        let cfg = EnvConfig { area_m: [200.0, 200.0], gds: 8, slots: 100, ..EnvConfig::default() };
+        let mut fifo = UavMecEnv::new(&cfg, 5, Arc::new(TestFifo));
+        let mut lifo = UavMecEnv::new(&cfg, 5, Arc::new(TestLifo));
+        run_random_episode(&mut fifo, 9);
+        run_random_episode(&mut lifo, 9);
+        assert_eq!(fifo.stats().generated, lifo.stats().generated);
+        assert_ne!(fifo.stats().f1_task_s, lifo.stats().f1_task_s);
+    }
+
+    #[test]
+    fn same_seed_same_episode_different_seed_differs() {
+        let cfg = EnvConfig::default();
+        let mut a = env(&cfg, 1);
+        let mut b = env(&cfg, 1);
+        run_random_episode(&mut a, 4);
+        run_random_episode(&mut b, 4);
+        assert_eq!(a.stats(), b.stats());
+        assert_eq!(a.gd_positions(), b.gd_positions());
+        run_random_episode(&mut b, 5);
+        assert_ne!(a.stats(), b.stats());
+        let c = env(&cfg, 2);
+        assert_ne!(a.gd_positions(), c.gd_positions());
+    }
+
+    #[test]
+    fn observation_layout() {
+        let cfg = EnvConfig { gds: 3, observe_gd_positions: true, ..EnvConfig::default() };
+        let mut e = env(&cfg, 1);
+        e.reset(1);
+        let mut obs = vec![0f32; e.obs_dim()];
+        assert_eq!(obs.len(), 5 + 4 * 3);
+        e.observe(&mut obs);
+        let p = e.uav_position();
+        assert!((obs[0] as f64 - p[0] / 1000.0).abs() < 1e-6);
+        assert_eq!(obs[2], 0.0);
+        for (i, g) in e.gd_positions().iter().enumerate() {
+            assert!((obs[5 + 6 + 2 * i] as f64 - (g[0] - p[0]) / 1000.0).abs() < 1e-6);
+            // A fresh task has age 0; its bits show in the buffer column.
+            assert_eq!(obs[5 + 2 * i], 0.0);
+            let bits = e.gds[i].bits;
+            assert!((obs[6 + 2 * i] as f64 - bits / 20e6).abs() < 1e-6);
+        }
+    }
+}
