@@ -24,6 +24,8 @@ pub use trajectory::{MapContext, Move, Trajectory, TrajectoryPlan};
 
 #[doc(hidden)]
 pub use inventory;
+/// The `rand` the sdk is built with, so that plugins draw from [`SimRng`] with the same traits.
+pub use rand;
 #[doc(hidden)]
 pub use serde_yaml;
 

@@ -23,6 +23,15 @@ impl PluginKind {
         PluginKind::Trajectory,
     ];
 
+    /// The kind's name in the plural, for headings.
+    pub fn plural(self) -> &'static str {
+        match self {
+            PluginKind::Scheduler => "schedulers",
+            PluginKind::Trajectory => "trajectories",
+            PluginKind::Learner => "learners",
+        }
+    }
+
     /// The key under which a suite names a plugin of this kind.
     pub fn key(self) -> &'static str {
         match self {
@@ -125,7 +134,9 @@ pub fn check_registry() -> Vec<String> {
             PluginKind::Trajectory => {
                 serde_yaml::from_str::<Box<dyn crate::Trajectory>>(&yaml).map(|_| ())
             }
-            PluginKind::Learner => serde_yaml::from_str::<Box<dyn crate::Learner>>(&yaml).map(|_| ()),
+            PluginKind::Learner => {
+                serde_yaml::from_str::<Box<dyn crate::Learner>>(&yaml).map(|_| ())
+            }
         };
         if let Err(e) = res {
             problems.push(format!("{} `{}` does not deserialise: {e}", p.kind, p.name));

@@ -38,7 +38,13 @@ pub struct QueuedTask {
 pub trait Scheduler: Send + Sync + Debug {
     /// Writes into `order` (cleared first) a permutation of `0..queue.len()`: the order in which
     /// the CPU, free from `cpu_free_s`, runs the queue. `rng` is the cell's scheduler stream.
-    fn order(&self, queue: &[QueuedTask], cpu_free_s: f64, rng: &mut SimRng, order: &mut Vec<usize>);
+    fn order(
+        &self,
+        queue: &[QueuedTask],
+        cpu_free_s: f64,
+        rng: &mut SimRng,
+        order: &mut Vec<usize>,
+    );
 }
 
 /// The cost of running `order` from `cpu_free_s`: the sum over tasks of completion minus arrival
@@ -48,7 +54,11 @@ pub fn schedule_cost(queue: &[QueuedTask], order: &[usize], cpu_free_s: f64) -> 
     let mut cost = 0.0;
     for &i in order {
         let task = &queue[i];
-        let start = if task.arrival_s > t { task.arrival_s } else { t };
+        let start = if task.arrival_s > t {
+            task.arrival_s
+        } else {
+            t
+        };
         t = start + task.work_s;
         cost += t - task.arrival_s;
     }
@@ -75,7 +85,13 @@ mod tests {
     use super::*;
 
     fn task(a: f64, w: f64) -> QueuedTask {
-        QueuedTask { arrival_s: a, work_s: w, generated_s: 0.0, seq: 0, gd: 0 }
+        QueuedTask {
+            arrival_s: a,
+            work_s: w,
+            generated_s: 0.0,
+            seq: 0,
+            gd: 0,
+        }
     }
 
     #[test]

@@ -35,11 +35,17 @@ impl Move {
         let dx = to[0] - from[0];
         let dy = to[1] - from[1];
         let dist = dx.hypot(dy);
-        Move { heading_rad: dy.atan2(dx), distance_m: dist.min(max_m) }
+        Move {
+            heading_rad: dy.atan2(dx),
+            distance_m: dist.min(max_m),
+        }
     }
 
     /// Hover in place.
-    pub const HOVER: Move = Move { heading_rad: 0.0, distance_m: 0.0 };
+    pub const HOVER: Move = Move {
+        heading_rad: 0.0,
+        distance_m: 0.0,
+    };
 }
 
 /// A trajectory's configuration. [`Trajectory::plan`] makes the per-episode state.

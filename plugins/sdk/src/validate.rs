@@ -9,7 +9,9 @@ pub fn positive<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(D::Error::custom(format!("must be a finite number > 0, got {v}")))
+        Err(D::Error::custom(format!(
+            "must be a finite number > 0, got {v}"
+        )))
     }
 }
 
@@ -19,7 +21,9 @@ pub fn non_negative<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
-        Err(D::Error::custom(format!("must be a finite number >= 0, got {v}")))
+        Err(D::Error::custom(format!(
+            "must be a finite number >= 0, got {v}"
+        )))
     }
 }
 
@@ -29,7 +33,9 @@ pub fn probability<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     if (0.0..=1.0).contains(&v) {
         Ok(v)
     } else {
-        Err(D::Error::custom(format!("must be a probability in [0, 1], got {v}")))
+        Err(D::Error::custom(format!(
+            "must be a probability in [0, 1], got {v}"
+        )))
     }
 }
 
@@ -39,7 +45,9 @@ pub fn unit_open<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     if v > 0.0 && v < 1.0 {
         Ok(v)
     } else {
-        Err(D::Error::custom(format!("must lie strictly between 0 and 1, got {v}")))
+        Err(D::Error::custom(format!(
+            "must lie strictly between 0 and 1, got {v}"
+        )))
     }
 }
 
@@ -49,7 +57,9 @@ pub fn finite<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(D::Error::custom(format!("must be a finite number, got {v}")))
+        Err(D::Error::custom(format!(
+            "must be a finite number, got {v}"
+        )))
     }
 }
 

@@ -65,7 +65,10 @@ impl<'de> Deserialize<'de> for UniformRange {
                 r.min, r.max
             )));
         }
-        Ok(UniformRange { min: r.min, max: r.max })
+        Ok(UniformRange {
+            min: r.min,
+            max: r.max,
+        })
     }
 }
 
@@ -201,7 +204,10 @@ impl Default for EnvConfig {
             kappa: 1e-28,
             cpu_hz: 3e9,
             task_bits: UniformRange { min: 1e6, max: 5e6 },
-            cycles_per_bit: UniformRange { min: 100.0, max: 200.0 },
+            cycles_per_bit: UniformRange {
+                min: 100.0,
+                max: 200.0,
+            },
             arrival_prob: 0.5,
             air_density: 1.225,
             rotor_area_m2: 0.503,
@@ -238,7 +244,10 @@ impl EnvConfig {
         if self.max_elevation_off_nadir_rad >= std::f64::consts::FRAC_PI_2 {
             return Err((
                 "max_elevation_off_nadir_rad".into(),
-                format!("must be below pi/2, got {}", self.max_elevation_off_nadir_rad),
+                format!(
+                    "must be below pi/2, got {}",
+                    self.max_elevation_off_nadir_rad
+                ),
             ));
         }
         for (k, v) in [

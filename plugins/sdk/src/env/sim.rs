@@ -267,8 +267,7 @@ impl UavMecEnv {
 
     /// True when GD `i` has a task waiting and lies inside the coverage disc.
     pub fn is_eligible(&self, i: usize) -> bool {
-        !self.gds[i].tasks.is_empty()
-            && self.horizontal_distance(i) <= self.phys.coverage_radius_m
+        !self.gds[i].tasks.is_empty() && self.horizontal_distance(i) <= self.phys.coverage_radius_m
     }
 
     /// The nearest eligible GD, if any (ties by index).
@@ -316,7 +315,10 @@ impl UavMecEnv {
         out[4] = ((self.cpu_free_s - t0).max(0.0) / c.slot_s).min(1.0) as f32;
         let n = self.gd_pos.len();
         for (i, g) in self.gds.iter().enumerate() {
-            let age = g.tasks.front().map_or(0.0, |h| (t0 - h.generated_s) / horizon);
+            let age = g
+                .tasks
+                .front()
+                .map_or(0.0, |h| (t0 - h.generated_s) / horizon);
             out[5 + 2 * i] = age as f32;
             out[6 + 2 * i] = (g.bits / 20e6).min(1.0) as f32;
         }
@@ -353,13 +355,16 @@ impl UavMecEnv {
         let k = k_wanted.min(self.eligible.len());
         if k < self.eligible.len() {
             self.eligible.sort_unstable_by(|x, y| {
-                x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1)).then(x.2.cmp(&y.2))
+                x.0.total_cmp(&y.0)
+                    .then(x.1.total_cmp(&y.1))
+                    .then(x.2.cmp(&y.2))
             });
         }
         self.active.clear();
         for j in 0..k {
             let (_, d, i) = self.eligible[j];
-            self.active.push((i, self.phys.tx_power_w * self.phys.gain(d)));
+            self.active
+                .push((i, self.phys.tx_power_w * self.phys.gain(d)));
         }
         self.run_slot(heading, distance)
     }
@@ -374,12 +379,21 @@ impl UavMecEnv {
         if let Some(i) = c.serve {
             if i < self.gd_pos.len() && self.is_eligible(i) {
                 let d = self.horizontal_distance(i);
-                self.active.push((i, self.phys.tx_power_w * self.phys.gain(d)));
+                self.active
+                    .push((i, self.phys.tx_power_w * self.phys.gain(d)));
             }
         }
         let max_step = self.cfg.max_speed_mps * self.cfg.slot_s;
-        let dist = if c.distance_m.is_finite() { c.distance_m.clamp(0.0, max_step) } else { 0.0 };
-        let heading = if c.heading_rad.is_finite() { c.heading_rad } else { 0.0 };
+        let dist = if c.distance_m.is_finite() {
+            c.distance_m.clamp(0.0, max_step)
+        } else {
+            0.0
+        };
+        let heading = if c.heading_rad.is_finite() {
+            c.heading_rad
+        } else {
+            0.0
+        };
         self.run_slot(heading, dist)
     }
 
@@ -463,7 +477,13 @@ impl UavMecEnv {
         } else {
             self.arrivals();
         }
-        Ok(SlotOutcome { reward, delay_task_s: delay, energy_j: energy, penalised: !inside, done })
+        Ok(SlotOutcome {
+            reward,
+            delay_task_s: delay,
+            energy_j: energy,
+            penalised: !inside,
+            done,
+        })
     }
 
     /// Step 4: event-driven uplink of the GDs in `self.active` over [t0, t1), with the channel
@@ -547,9 +567,12 @@ impl UavMecEnv {
         if b >= t1 {
             return Ok(busy);
         }
-        self.scheduler.order(&self.queue, b, &mut self.sched_rng, &mut self.order);
+        self.scheduler
+            .order(&self.queue, b, &mut self.sched_rng, &mut self.order);
         if !is_permutation(&self.order, self.queue.len()) {
-            return Err(StepError::BadOrder(self.scheduler.typetag_name().to_string()));
+            return Err(StepError::BadOrder(
+                self.scheduler.typetag_name().to_string(),
+            ));
         }
         self.started.clear();
         self.started.resize(self.queue.len(), false);
@@ -566,7 +589,11 @@ impl UavMecEnv {
             if end < t1 {
                 self.complete(end, task.generated_s, t1);
             } else {
-                self.running = Some(Running { start_s: s, end_s: end, generated_s: task.generated_s });
+                self.running = Some(Running {
+                    start_s: s,
+                    end_s: end,
+                    generated_s: task.generated_s,
+                });
             }
             self.started[i] = true;
             prev = end;
@@ -607,7 +634,8 @@ impl UavMecEnv {
                 t = t.max(r.end_s);
             }
             if !self.queue.is_empty() {
-                self.scheduler.order(&self.queue, t, &mut self.sched_rng, &mut self.order);
+                self.scheduler
+                    .order(&self.queue, t, &mut self.sched_rng, &mut self.order);
                 if !is_permutation(&self.order, self.queue.len()) {
                     self.order.clear();
                     self.order.extend(0..self.queue.len());
@@ -648,7 +676,11 @@ mod tests {
         fn order(&self, q: &[QueuedTask], _b: f64, _r: &mut SimRng, o: &mut Vec<usize>) {
             o.clear();
             o.extend(0..q.len());
-            o.sort_by(|&a, &b| q[a].arrival_s.total_cmp(&q[b].arrival_s).then(q[a].seq.cmp(&q[b].seq)));
+            o.sort_by(|&a, &b| {
+                q[a].arrival_s
+                    .total_cmp(&q[b].arrival_s)
+                    .then(q[a].seq.cmp(&q[b].seq))
+            });
         }
     }
 
@@ -711,7 +743,12 @@ mod tests {
     fn conservation_over_many_seeds() {
         // A small area and more GDs than usual so that uploads, queueing, multi-GD interference
         // and penalised moves all happen.
-        let cfg = EnvConfig { area_m: [300.0, 300.0], gds: 6, slots: 120, ..EnvConfig::default() };
+        let cfg = EnvConfig {
+            area_m: [300.0, 300.0],
+            gds: 6,
+            slots: 120,
+            ..EnvConfig::default()
+        };
         let mut any_penalty = false;
         for seed in 0..200u64 {
             let mut e = env(&cfg, seed);
@@ -722,17 +759,34 @@ mod tests {
             assert_eq!(s.generated, s.completed + s.unfinished, "seed {seed}");
             assert_eq!(s.unfinished, n_left, "seed {seed}");
             // f1 is each completed task's delay plus each unfinished task's age at the horizon.
-            assert!(close(s.f1_task_s, s.completed_delay_sum_s + age_sum, 1e-9), "seed {seed}");
+            assert!(
+                close(s.f1_task_s, s.completed_delay_sum_s + age_sum, 1e-9),
+                "seed {seed}"
+            );
             // The energy breakdown adds up to f2.
-            assert!(close(s.flight_j + s.compute_j + s.receive_j, s.f2_j, 1e-12), "seed {seed}");
+            assert!(
+                close(s.flight_j + s.compute_j + s.receive_j, s.f2_j, 1e-12),
+                "seed {seed}"
+            );
             // The rewards sum to -(f1 / D_ref, f2 / E_ref) minus the penalties.
             let pen = cfg.penalty * s.penalised_slots as f64;
-            assert!(close(s.reward_sum[0], -s.f1_task_s / cfg.delay_scale - pen, 1e-9));
-            assert!(close(s.reward_sum[1], -s.f2_j / cfg.energy_scale - pen, 1e-9));
+            assert!(close(
+                s.reward_sum[0],
+                -s.f1_task_s / cfg.delay_scale - pen,
+                1e-9
+            ));
+            assert!(close(
+                s.reward_sum[1],
+                -s.f2_j / cfg.energy_scale - pen,
+                1e-9
+            ));
             any_penalty |= s.penalised_slots > 0;
             assert!(s.uploaded >= s.completed);
         }
-        assert!(any_penalty, "random moves in a small area should leave it sometimes");
+        assert!(
+            any_penalty,
+            "random moves in a small area should leave it sometimes"
+        );
     }
 
     #[test]
@@ -753,7 +807,10 @@ mod tests {
             assert!(e.queue.is_empty() && e.running.is_none());
             assert_eq!(s.generated, s.completed + s.unfinished);
             assert_eq!(s.unfinished, n_left);
-            assert!(close(s.f1_task_s, s.completed_delay_sum_s + age_sum, 1e-9), "seed {seed}");
+            assert!(
+                close(s.f1_task_s, s.completed_delay_sum_s + age_sum, 1e-9),
+                "seed {seed}"
+            );
             assert!(close(s.flight_j + s.compute_j + s.receive_j, s.f2_j, 1e-12));
         }
     }
@@ -768,7 +825,10 @@ mod tests {
             gds: 1,
             arrival_prob: 1.0,
             task_bits: crate::env::UniformRange { min: 1e6, max: 1e6 },
-            cycles_per_bit: crate::env::UniformRange { min: 100.0, max: 100.0 },
+            cycles_per_bit: crate::env::UniformRange {
+                min: 100.0,
+                max: 100.0,
+            },
             ..EnvConfig::default()
         };
         let mut e = env(&cfg, 7);
@@ -779,13 +839,21 @@ mod tests {
         let upload = 1e6 / rate;
         let work = 1e6 * 100.0 / 3e9;
         let out = e
-            .step_direct(DirectControl { heading_rad: 0.0, distance_m: 0.0, serve: Some(0) })
+            .step_direct(DirectControl {
+                heading_rad: 0.0,
+                distance_m: 0.0,
+                serve: Some(0),
+            })
             .expect("step");
         // D_0 = the task's whole delay, upload + compute (it completes inside the slot).
         assert!((out.delay_task_s - (upload + work)).abs() < 1e-12);
         // E_0 = kappa f^3 work + P_RX upload + P(0) tau.
         let expect_e = 1e-28 * 27e27 * work + 0.1 * upload + 168.4842;
-        assert!((out.energy_j - expect_e).abs() < 1e-3, "{} vs {expect_e}", out.energy_j);
+        assert!(
+            (out.energy_j - expect_e).abs() < 1e-3,
+            "{} vs {expect_e}",
+            out.energy_j
+        );
         assert!(!out.penalised);
         assert_eq!(e.stats().completed, 1);
         assert!((e.stats().g2a_sum_s - upload).abs() < 1e-12);
@@ -793,7 +861,11 @@ mod tests {
 
     #[test]
     fn leaving_the_area_is_penalised_and_hovers() {
-        let cfg = EnvConfig { gds: 1, arrival_prob: 0.0, ..EnvConfig::default() };
+        let cfg = EnvConfig {
+            gds: 1,
+            arrival_prob: 0.0,
+            ..EnvConfig::default()
+        };
         let mut e = env(&cfg, 1);
         e.reset(1);
         let p = e.uav_position();
@@ -801,7 +873,11 @@ mod tests {
         let heading = std::f64::consts::PI;
         let far = p[0] + 1.0;
         let out = e
-            .step_direct(DirectControl { heading_rad: heading, distance_m: far, serve: None })
+            .step_direct(DirectControl {
+                heading_rad: heading,
+                distance_m: far,
+                serve: None,
+            })
             .expect("step");
         if p[0] < 30.0 {
             assert!(out.penalised);
@@ -837,7 +913,12 @@ mod tests {
 
     #[test]
     fn the_scheduler_changes_delay_not_the_arrivals() {
-        let cfg = EnvConfig { area_m: [200.0, 200.0], gds: 8, slots: 100, ..EnvConfig::default() };
+        let cfg = EnvConfig {
+            area_m: [200.0, 200.0],
+            gds: 8,
+            slots: 100,
+            ..EnvConfig::default()
+        };
         let mut fifo = UavMecEnv::new(&cfg, 5, Arc::new(TestFifo));
         let mut lifo = UavMecEnv::new(&cfg, 5, Arc::new(TestLifo));
         run_random_episode(&mut fifo, 9);
@@ -863,7 +944,11 @@ mod tests {
 
     #[test]
     fn observation_layout() {
-        let cfg = EnvConfig { gds: 3, observe_gd_positions: true, ..EnvConfig::default() };
+        let cfg = EnvConfig {
+            gds: 3,
+            observe_gd_positions: true,
+            ..EnvConfig::default()
+        };
         let mut e = env(&cfg, 1);
         e.reset(1);
         let mut obs = vec![0f32; e.obs_dim()];

@@ -1,0 +1,71 @@
+//! `fcfs`: first come, first served, by arrival time at the UAV.
+
+use mecbench_sdk::{QueuedTask, Scheduler, SimRng};
+use serde::{Deserialize, Serialize};
+
+/// First come, first served: runs the queue by arrival time at the UAV `arrival_s`, ties by
+/// upload order `seq` (env-model.md, step 5). Uses no randomness.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Fcfs {}
+
+#[typetag::serde(name = "fcfs")]
+impl Scheduler for Fcfs {
+    fn order(
+        &self,
+        queue: &[QueuedTask],
+        _cpu_free_s: f64,
+        _rng: &mut SimRng,
+        order: &mut Vec<usize>,
+    ) {
+        crate::fcfs_order(queue, order);
+    }
+}
+
+mecbench_sdk::register_plugin! {
+    kind: Scheduler, name: "fcfs", config: Fcfs,
+    summary: "first come, first served: by arrival time at the UAV, ties by upload order",
+    params: [],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::task;
+    use mecbench_sdk::scheduler::is_permutation;
+    use rand::SeedableRng;
+
+    fn run(queue: &[QueuedTask]) -> Vec<usize> {
+        let mut rng = SimRng::seed_from_u64(0);
+        let mut order = vec![99];
+        Fcfs {}.order(queue, 0.0, &mut rng, &mut order);
+        assert!(is_permutation(&order, queue.len()));
+        order
+    }
+
+    #[test]
+    fn by_arrival_then_seq() {
+        // Arrivals 0.5, 0.2, 0.5, 0.1 with seq 7, 3, 5, 9: 3 (0.1), 1 (0.2), then the tie at 0.5
+        // goes to the lower seq, index 2 (seq 5) before index 0 (seq 7).
+        let q = [
+            task(0.5, 1.0, 7),
+            task(0.2, 0.1, 3),
+            task(0.5, 0.2, 5),
+            task(0.1, 3.0, 9),
+        ];
+        assert_eq!(run(&q), vec![3, 1, 2, 0]);
+    }
+
+    #[test]
+    fn ignores_work_and_generation_time() {
+        let mut q = [task(1.0, 0.1, 0), task(0.0, 9.0, 1)];
+        q[0].generated_s = -5.0;
+        assert_eq!(run(&q), vec![1, 0]);
+    }
+
+    #[test]
+    fn empty_and_single() {
+        assert_eq!(run(&[]), Vec::<usize>::new());
+        assert_eq!(run(&[task(3.0, 1.0, 0)]), vec![0]);
+    }
+}

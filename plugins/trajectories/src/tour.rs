@@ -1,0 +1,321 @@
+//! `tour`: a closed tour through every GD, built by nearest neighbour and improved by 2-opt.
+
+use crate::follow::{dist, step_length, Curve, Follower};
+use mecbench_sdk::{MapContext, Move, PluginError, SimRng, Trajectory, TrajectoryPlan};
+use serde::{Deserialize, Serialize};
+
+/// Flies a closed tour through every GD position: from the start straight to the GD nearest it,
+/// then round the tour again and again at `speed_mps`. The tour is built by nearest neighbour
+/// from that GD and improved by 2-opt until no exchange of two edges shortens it. The UAV keeps
+/// its speed through the corners: the slot that reaches a GD continues towards the next one,
+/// each move a chord of length `speed_mps * slot_s` between two points of the tour. With no
+/// GDs it hovers.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Tour {
+    /// Ground speed (m/s), at most the UAV's maximum speed.
+    #[serde(deserialize_with = "mecbench_sdk::validate::positive")]
+    pub speed_mps: f64,
+}
+
+impl Default for Tour {
+    fn default() -> Self {
+        Tour {
+            speed_mps: crate::default_speed(),
+        }
+    }
+}
+
+mecbench_sdk::register_plugin! {
+    kind: Trajectory,
+    name: "tour",
+    config: Tour,
+    summary: "closed tour through every GD (nearest neighbour + 2-opt), flown round and round",
+    params: [
+        "speed_mps" => "ground speed (m/s), at most the UAV's maximum speed",
+    ],
+}
+
+/// The length of the closed tour visiting `points` in the order `order` and back to the first
+/// (m).
+pub fn tour_length(points: &[[f64; 2]], order: &[usize]) -> f64 {
+    let n = order.len();
+    (0..n)
+        .map(|k| dist(points[order[k]], points[order[(k + 1) % n]]))
+        .sum()
+}
+
+/// A closed tour through `points`, as the order in which they are visited: starts at the point
+/// nearest `start`, built by nearest neighbour, then improved by 2-opt (first improvement)
+/// until no exchange of two edges shortens it by more than 1e-9 m. The first entry stays the
+/// point nearest `start`. Empty for no points.
+pub fn closed_tour(points: &[[f64; 2]], start: [f64; 2]) -> Vec<usize> {
+    let n = points.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    // Nearest neighbour; ties by index.
+    let nearest_to = |p: [f64; 2], free: &[bool]| {
+        (0..n)
+            .filter(|&i| free[i])
+            .min_by(|&a, &b| dist(p, points[a]).total_cmp(&dist(p, points[b])))
+    };
+    let mut free = vec![true; n];
+    let mut order = Vec::with_capacity(n);
+    let mut at = start;
+    while let Some(i) = nearest_to(at, &free) {
+        free[i] = false;
+        order.push(i);
+        at = points[i];
+    }
+    // 2-opt: replace edges (a, b) and (c, d) by (a, c) and (b, d) by reversing b..=c.
+    let d = |o: &[usize], i: usize, j: usize| dist(points[o[i]], points[o[j]]);
+    let mut improved = true;
+    while improved {
+        improved = false;
+        for i in 0..n.saturating_sub(2) {
+            for j in i + 2..n {
+                let jn = (j + 1) % n;
+                if jn == i {
+                    continue; // the two edges share a point
+                }
+                let o = &order;
+                let delta = d(o, i, j) + d(o, i + 1, jn) - d(o, i, i + 1) - d(o, j, jn);
+                if delta < -1e-9 {
+                    order[i + 1..=j].reverse();
+                    improved = true;
+                }
+            }
+        }
+    }
+    order
+}
+
+/// The tour as a curve: u is the distance flown along it from its first GD (m).
+struct TourPath {
+    /// The GDs in tour order.
+    points: Vec<[f64; 2]>,
+    /// `cum[k]`: distance along the tour from the first GD to the k-th; `cum[n]` closes it.
+    cum: Vec<f64>,
+}
+
+impl TourPath {
+    fn new(points: Vec<[f64; 2]>) -> Self {
+        let n = points.len();
+        let mut cum = Vec::with_capacity(n + 1);
+        cum.push(0.0);
+        for k in 0..n {
+            let last = cum[k];
+            cum.push(last + dist(points[k], points[(k + 1) % n]));
+        }
+        TourPath { points, cum }
+    }
+}
+
+impl Curve for TourPath {
+    fn point(&self, u: f64) -> [f64; 2] {
+        let n = self.points.len();
+        let len = self.cum[n];
+        if len <= 0.0 {
+            return self.points[0];
+        }
+        let u = (u - (u / len).floor() * len).clamp(0.0, len);
+        // The segment k with cum[k] <= u < cum[k + 1].
+        let k = self
+            .cum
+            .partition_point(|&c| c <= u)
+            .saturating_sub(1)
+            .min(n - 1);
+        let seg = self.cum[k + 1] - self.cum[k];
+        let (a, b) = (self.points[k], self.points[(k + 1) % n]);
+        if seg <= 0.0 {
+            return a;
+        }
+        let f = ((u - self.cum[k]) / seg).clamp(0.0, 1.0);
+        [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]
+    }
+    fn period(&self) -> f64 {
+        self.cum[self.points.len()]
+    }
+    fn max_rate(&self) -> f64 {
+        1.0
+    }
+}
+
+/// The per-episode state of [`Tour`].
+enum TourPlan {
+    /// No GDs: hover in place.
+    Hover,
+    /// Follow the tour.
+    Fly(Follower<TourPath>),
+}
+
+impl TrajectoryPlan for TourPlan {
+    fn next_move(&mut self, pos_m: [f64; 2], _slot: usize, _rng: &mut SimRng) -> Move {
+        match self {
+            TourPlan::Hover => Move::HOVER,
+            TourPlan::Fly(f) => f.next_move(pos_m),
+        }
+    }
+}
+
+#[typetag::serde(name = "tour")]
+impl Trajectory for Tour {
+    fn plan(&self, map: &MapContext<'_>) -> Result<Box<dyn TrajectoryPlan>, PluginError> {
+        let step = step_length("tour", self.speed_mps, map)?;
+        if map.gd_positions.is_empty() {
+            return Ok(Box::new(TourPlan::Hover));
+        }
+        // A GD outside the area would pull the UAV out of it: keep the waypoints inside.
+        let [w, h] = map.area_m;
+        let points: Vec<[f64; 2]> = closed_tour(map.gd_positions, map.start_m)
+            .into_iter()
+            .map(|i| {
+                let p = map.gd_positions[i];
+                [p[0].clamp(0.0, w), p[1].clamp(0.0, h)]
+            })
+            .collect();
+        Ok(Box::new(TourPlan::Fly(Follower::new(
+            TourPath::new(points),
+            0.0,
+            step,
+            map.area_m,
+        ))))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::follow::testing::{fly, map};
+    use mecbench_sdk::SimRng;
+    use rand::{Rng, SeedableRng};
+
+    /// The shortest closed tour by trying every order with point 0 first.
+    fn brute_force(points: &[[f64; 2]]) -> f64 {
+        fn go(points: &[[f64; 2]], order: &mut Vec<usize>, used: &mut [bool], best: &mut f64) {
+            if order.len() == points.len() {
+                *best = best.min(tour_length(points, order));
+                return;
+            }
+            for i in 1..points.len() {
+                if !used[i] {
+                    used[i] = true;
+                    order.push(i);
+                    go(points, order, used, best);
+                    order.pop();
+                    used[i] = false;
+                }
+            }
+        }
+        let mut best = f64::INFINITY;
+        let mut used = vec![false; points.len()];
+        used[0] = true;
+        go(points, &mut vec![0], &mut used, &mut best);
+        best
+    }
+
+    fn random_points(n: usize, seed: u64) -> Vec<[f64; 2]> {
+        let mut rng = SimRng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| [rng.random::<f64>() * 1000.0, rng.random::<f64>() * 1000.0])
+            .collect()
+    }
+
+    fn is_permutation(order: &[usize], n: usize) -> bool {
+        let mut o = order.to_vec();
+        o.sort_unstable();
+        o == (0..n).collect::<Vec<_>>()
+    }
+
+    #[test]
+    fn two_opt_finds_the_optimal_tour_of_seven_points() {
+        let points = random_points(7, 7);
+        let order = closed_tour(&points, [500.0, 500.0]);
+        assert!(is_permutation(&order, 7));
+        let got = tour_length(&points, &order);
+        let best = brute_force(&points);
+        println!("7 points, seed 7: 2-opt tour {got:.3} m, optimal {best:.3} m");
+        assert!((got - best).abs() < 1e-6, "2-opt {got}, optimal {best}");
+    }
+
+    #[test]
+    fn two_opt_against_brute_force_over_many_seeds() {
+        // 2-opt is a local search: it need not find the optimum. Record how often it does and
+        // how far off it is otherwise; the tour must always be 2-optimal.
+        let (mut optimal, mut worst) = (0, 1.0f64);
+        let seeds = 200;
+        for seed in 0..seeds {
+            let points = random_points(7, 1000 + seed);
+            let order = closed_tour(&points, [0.0, 0.0]);
+            assert!(is_permutation(&order, 7));
+            let got = tour_length(&points, &order);
+            let best = brute_force(&points);
+            assert!(got >= best - 1e-6);
+            if got - best < 1e-6 {
+                optimal += 1;
+            }
+            worst = worst.max(got / best);
+        }
+        println!("7 points, {seeds} seeds: 2-opt optimal in {optimal}, worst ratio {worst:.4}");
+        assert!(worst < 1.10, "worst ratio {worst}");
+    }
+
+    #[test]
+    fn the_corners_of_a_square_give_its_perimeter() {
+        let points = [
+            [100.0, 100.0],
+            [900.0, 900.0],
+            [900.0, 100.0],
+            [100.0, 900.0],
+        ];
+        let order = closed_tour(&points, [150.0, 880.0]);
+        assert_eq!(order[0], 3, "starts at the corner nearest the start");
+        assert!((tour_length(&points, &order) - 3200.0).abs() < 1e-9);
+        // Neighbours on the tour are neighbours on the square (no diagonal).
+        for k in 0..4 {
+            let (a, b) = (points[order[k]], points[order[(k + 1) % 4]]);
+            assert!((dist(a, b) - 800.0).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn flies_the_tour_at_constant_speed_through_every_gd() {
+        let gds = random_points(10, 3);
+        let m = map(&gds, [20.0, 970.0]);
+        let mut plan = Tour::default().plan(&m).unwrap();
+        let order = closed_tour(&gds, m.start_m);
+        let len = tour_length(&gds, &order);
+        let approach = dist(m.start_m, gds[order[0]]);
+        let slots = ((approach + 2.0 * len) / 10.0) as usize;
+        let path = fly(plan.as_mut(), &m, slots, 1);
+        for (k, w) in path.windows(2).enumerate() {
+            assert!((dist(w[0], w[1]) - 10.0).abs() < 1e-6, "slot {k}");
+        }
+        // Every GD is passed within a step (the chord cuts its corner by less than that).
+        for (i, g) in gds.iter().enumerate() {
+            let closest = path
+                .iter()
+                .map(|&p| dist(p, *g))
+                .fold(f64::INFINITY, f64::min);
+            assert!(closest < 10.0, "GD {i}: {closest}");
+        }
+    }
+
+    #[test]
+    fn hovers_without_gds_and_sits_on_a_single_gd() {
+        let m = map(&[], [300.0, 300.0]);
+        let mut plan = Tour::default().plan(&m).unwrap();
+        let path = fly(plan.as_mut(), &m, 10, 1);
+        assert!(path.iter().all(|&p| p == [300.0, 300.0]));
+        let one = [[700.0, 300.0]];
+        let m = map(&one, [300.0, 300.0]);
+        let mut plan = Tour::default().plan(&m).unwrap();
+        let path = fly(plan.as_mut(), &m, 60, 1);
+        assert!(dist(path[60], one[0]) < 1e-9);
+        let two = [[700.0, 300.0], [704.0, 300.0]];
+        let m = map(&two, [300.0, 300.0]);
+        let mut plan = Tour::default().plan(&m).unwrap();
+        fly(plan.as_mut(), &m, 100, 1);
+    }
+}

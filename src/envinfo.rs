@@ -1,0 +1,88 @@
+//! `bench env`: the resolved environment and the figures derived from it.
+
+use mecbench_sdk::env::physics::Physics;
+use mecbench_sdk::EnvConfig;
+use std::fmt::Write;
+
+/// The resolved environment as YAML, then its derived figures.
+pub fn describe(env: &EnvConfig) -> String {
+    let env = env.resolved();
+    let p = Physics::new(&env);
+    let mut out = String::from("# resolved environment\n");
+    out.push_str(&serde_yaml::to_string(&env).unwrap_or_default());
+    let v_max = env.max_speed_mps;
+    let _ = writeln!(out, "\n# derived figures");
+    let _ = writeln!(
+        out,
+        "coverage radius d^h_max = H tan(theta_max): {:.2} m",
+        p.coverage_radius_m
+    );
+    let _ = writeln!(
+        out,
+        "distance per slot at v_max, v_max tau: {:.2} m",
+        v_max * env.slot_s
+    );
+    let _ = writeln!(out, "hover power P(0): {:.2} W", p.propulsion_power_w(0.0));
+    let _ = writeln!(out, "propulsion power P(v):");
+    for v in [0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0] {
+        let _ = writeln!(
+            out,
+            "  v = {v:>4.0} m/s: {:>8.2} W",
+            p.propulsion_power_w(v)
+        );
+    }
+    let v_me = p.max_endurance_speed(v_max);
+    let v_mr = p.max_range_speed(v_max);
+    let _ = writeln!(
+        out,
+        "max-endurance speed (min P(v)): {v_me:.2} m/s, P = {:.2} W",
+        p.propulsion_power_w(v_me)
+    );
+    let _ = writeln!(
+        out,
+        "max-range speed (min P(v)/v): {v_mr:.2} m/s, {:.2} J/m",
+        p.propulsion_power_w(v_mr) / v_mr
+    );
+    let _ = writeln!(
+        out,
+        "one GD straight below (d^h = 0): LoS {:.4}, path loss {:.2} dB, SNR {:.2} dB, rate {:.2} Mbit/s",
+        p.los_probability(0.0),
+        p.path_loss_db(0.0),
+        10.0 * p.snr_alone(0.0).log10(),
+        p.rate_alone_bps(0.0) / 1e6
+    );
+    let _ = writeln!(
+        out,
+        "one GD at the coverage edge (d^h = {:.0} m): rate {:.2} Mbit/s",
+        p.coverage_radius_m,
+        p.rate_alone_bps(p.coverage_radius_m) / 1e6
+    );
+    let mean_bits = 0.5 * (env.task_bits.min + env.task_bits.max);
+    let mean_mu = 0.5 * (env.cycles_per_bit.min + env.cycles_per_bit.max);
+    let _ = writeln!(
+        out,
+        "offered load: {:.2} tasks/slot, mean compute {:.3} s/task, CPU utilisation if all served {:.2}",
+        env.arrival_prob * env.gds as f64,
+        mean_bits * mean_mu / env.cpu_hz,
+        env.arrival_prob * env.gds as f64 * mean_bits * mean_mu / env.cpu_hz / env.slot_s
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn paper_figures_appear() {
+        let s = super::describe(&mecbench_sdk::EnvConfig::default());
+        for needle in [
+            "coverage radius d^h_max = H tan(theta_max): 100.00 m",
+            "hover power P(0): 168.48 W",
+            "v =   30 m/s:   356.28 W",
+            "max-endurance speed (min P(v)): 10.21 m/s, P = 126.00 W",
+            "max-range speed (min P(v)/v): 18.3",
+            "rate 137.65 Mbit/s",
+        ] {
+            assert!(s.contains(needle), "missing `{needle}` in\n{s}");
+        }
+    }
+}

@@ -1,0 +1,243 @@
+//! Reports of a results directory: the summary over seeds and its exporters (one small unit per
+//! format behind [`Exporter`]).
+
+use crate::results::{CellRecord, CellStatus, MethodSummary, Objectives, Summary};
+use crate::stats::Estimate;
+
+/// A metric of the summary table.
+pub struct Metric {
+    /// Key in `summary.json`.
+    pub key: &'static str,
+    /// Column header, with unit.
+    pub header: &'static str,
+    /// Decimals shown.
+    pub decimals: usize,
+    /// How to read it from a cell's objectives.
+    pub get: fn(&Objectives) -> f64,
+}
+
+/// The metrics every method reports, in table order.
+pub const METRICS: &[Metric] = &[
+    Metric {
+        key: "f1_task_s",
+        header: "f1 total delay (task-s)",
+        decimals: 0,
+        get: |o| o.f1_task_s,
+    },
+    Metric {
+        key: "f2_j",
+        header: "f2 total energy (J)",
+        decimals: 0,
+        get: |o| o.f2_j,
+    },
+    Metric {
+        key: "mean_task_delay_s",
+        header: "mean task delay (s)",
+        decimals: 2,
+        get: |o| o.mean_task_delay_s,
+    },
+    Metric {
+        key: "completed",
+        header: "tasks completed",
+        decimals: 1,
+        get: |o| o.completed,
+    },
+    Metric {
+        key: "unfinished",
+        header: "tasks unfinished",
+        decimals: 1,
+        get: |o| o.unfinished,
+    },
+    Metric {
+        key: "penalised_slots",
+        header: "penalised slots",
+        decimals: 1,
+        get: |o| o.penalised_slots,
+    },
+];
+
+/// The summary of `records`, methods in the order of `methods`.
+pub fn summarise(suite: &str, methods: &[String], records: &[CellRecord]) -> Summary {
+    let methods = methods
+        .iter()
+        .map(|m| {
+            let mine: Vec<&CellRecord> = records.iter().filter(|r| &r.method == m).collect();
+            let ok: Vec<&Objectives> = mine
+                .iter()
+                .filter(|r| r.status == CellStatus::Ok)
+                .filter_map(|r| r.objectives.as_ref())
+                .collect();
+            let metrics = METRICS
+                .iter()
+                .filter_map(|met| {
+                    let xs: Vec<f64> = ok.iter().map(|o| (met.get)(o)).collect();
+                    Estimate::of(&xs).map(|e| (met.key.to_string(), e))
+                })
+                .collect();
+            MethodSummary {
+                method: m.clone(),
+                seeds_ok: ok.len(),
+                seeds_failed: mine
+                    .iter()
+                    .filter(|r| r.status == CellStatus::Failed)
+                    .count(),
+                metrics,
+            }
+        })
+        .collect();
+    Summary {
+        suite: suite.to_string(),
+        methods,
+    }
+}
+
+/// One output format of a summary.
+pub trait Exporter {
+    /// The file name it is written to in the results directory.
+    fn file_name(&self) -> &'static str;
+    /// The rendered summary.
+    fn render(&self, summary: &Summary) -> String;
+}
+
+fn fmt_estimate(e: Option<&Estimate>, decimals: usize) -> String {
+    match e {
+        None => "-".into(),
+        Some(e) => match e.ci95 {
+            Some(h) => format!("{:.*} ± {:.*}", decimals, e.mean, decimals, h),
+            None => format!("{:.*}", decimals, e.mean),
+        },
+    }
+}
+
+/// The markdown table: mean ± 95% interval half-width over seeds.
+pub struct Markdown;
+
+impl Exporter for Markdown {
+    fn file_name(&self) -> &'static str {
+        "report.md"
+    }
+
+    fn render(&self, s: &Summary) -> String {
+        let mut out = format!(
+            "# {}\n\nMean ± 95% interval half-width over seeds (Student t).\n\n| method | seeds |",
+            s.suite
+        );
+        for m in METRICS {
+            out.push_str(&format!(" {} |", m.header));
+        }
+        out.push_str("\n|---|---|");
+        for _ in METRICS {
+            out.push_str("---|");
+        }
+        out.push('\n');
+        for m in &s.methods {
+            let seeds = if m.seeds_failed > 0 {
+                format!("{} ({} failed)", m.seeds_ok, m.seeds_failed)
+            } else {
+                m.seeds_ok.to_string()
+            };
+            out.push_str(&format!("| {} | {} |", m.method, seeds));
+            for met in METRICS {
+                out.push_str(&format!(
+                    " {} |",
+                    fmt_estimate(m.metrics.get(met.key), met.decimals)
+                ));
+            }
+            out.push('\n');
+        }
+        out
+    }
+}
+
+/// The summary as CSV: one row per method, mean and half-width columns per metric.
+pub struct Csv;
+
+impl Exporter for Csv {
+    fn file_name(&self) -> &'static str {
+        "summary.csv"
+    }
+
+    fn render(&self, s: &Summary) -> String {
+        let mut out = String::from("method,seeds_ok,seeds_failed");
+        for m in METRICS {
+            out.push_str(&format!(",{k}_mean,{k}_ci95", k = m.key));
+        }
+        out.push('\n');
+        for m in &s.methods {
+            let name = if m.method.contains([',', '"']) {
+                format!("\"{}\"", m.method.replace('"', "\"\""))
+            } else {
+                m.method.clone()
+            };
+            out.push_str(&format!("{name},{},{}", m.seeds_ok, m.seeds_failed));
+            for met in METRICS {
+                match m.metrics.get(met.key) {
+                    Some(e) => out.push_str(&format!(
+                        ",{},{}",
+                        e.mean,
+                        e.ci95.map_or(String::new(), |h| h.to_string())
+                    )),
+                    None => out.push_str(",,"),
+                }
+            }
+            out.push('\n');
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rec(method: &str, seed: u64, f1: f64, ok: bool) -> CellRecord {
+        CellRecord {
+            method: method.into(),
+            seed,
+            status: if ok {
+                CellStatus::Ok
+            } else {
+                CellStatus::Failed
+            },
+            error: (!ok).then(|| "boom".into()),
+            config_hash: String::new(),
+            learner: serde_json::Value::Null,
+            scheduler: serde_json::Value::Null,
+            objectives: ok.then(|| Objectives {
+                f1_task_s: f1,
+                ..Objectives::default()
+            }),
+            episodes: vec![],
+            trajectory: vec![],
+            env_steps: 0,
+            wall_s: 0.0,
+            steps_per_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn summary_counts_and_means() {
+        let recs = [
+            rec("a", 1, 10.0, true),
+            rec("a", 2, 20.0, true),
+            rec("a", 3, 0.0, false),
+        ];
+        let s = summarise("t", &["a".into()], &recs);
+        let m = &s.methods[0];
+        assert_eq!((m.seeds_ok, m.seeds_failed), (2, 1));
+        let e = m.metrics["f1_task_s"];
+        assert_eq!(e.mean, 15.0);
+        // s = sqrt(50), half-width t_{.975,1} * sqrt(50 / 2) = 12.706 * 5.
+        assert!((e.ci95.expect("two") - 12.706 * 5.0).abs() < 1e-9);
+        let md = Markdown.render(&s);
+        assert!(md.contains("| a | 2 (1 failed) | 15 ± 64 |"), "{md}");
+        let csv = Csv.render(&s);
+        assert!(
+            csv.lines()
+                .nth(1)
+                .expect("row")
+                .starts_with("a,2,1,15,63.53"),
+            "{csv}"
+        );
+    }
+}

@@ -1,0 +1,212 @@
+//! The results directory: per-cell records in `runs.jsonl`, the summary, atomic writes.
+
+use crate::stats::Estimate;
+use mecbench_sdk::env::EpisodeStats;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// An I/O error on a results file.
+#[derive(Debug, Error)]
+#[error("{path}: {source}")]
+pub struct ResultsError {
+    /// The file.
+    pub path: PathBuf,
+    /// What went wrong.
+    #[source]
+    pub source: std::io::Error,
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ResultsError + '_ {
+    move |source| ResultsError {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// The objectives of a policy: means over its evaluation episodes.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Objectives {
+    /// f1: total task delay (task-s).
+    pub f1_task_s: f64,
+    /// f2: total UAV energy (J).
+    pub f2_j: f64,
+    /// Mean delay of completed tasks (s).
+    pub mean_task_delay_s: f64,
+    /// Propulsion energy (J).
+    pub flight_j: f64,
+    /// Computing energy (J).
+    pub compute_j: f64,
+    /// Receiving energy (J).
+    pub receive_j: f64,
+    /// Tasks generated.
+    pub generated: f64,
+    /// Tasks completed.
+    pub completed: f64,
+    /// Tasks unfinished at the horizon.
+    pub unfinished: f64,
+    /// Penalised slots.
+    pub penalised_slots: f64,
+}
+
+impl Objectives {
+    /// The mean over episodes.
+    pub fn mean_of(eps: &[EpisodeStats]) -> Objectives {
+        let n = eps.len().max(1) as f64;
+        let m = |f: &dyn Fn(&EpisodeStats) -> f64| eps.iter().map(f).sum::<f64>() / n;
+        Objectives {
+            f1_task_s: m(&|e| e.f1_task_s),
+            f2_j: m(&|e| e.f2_j),
+            mean_task_delay_s: m(&|e| e.mean_task_delay_s()),
+            flight_j: m(&|e| e.flight_j),
+            compute_j: m(&|e| e.compute_j),
+            receive_j: m(&|e| e.receive_j),
+            generated: m(&|e| e.generated as f64),
+            completed: m(&|e| e.completed as f64),
+            unfinished: m(&|e| e.unfinished as f64),
+            penalised_slots: m(&|e| e.penalised_slots as f64),
+        }
+    }
+}
+
+/// Whether a cell finished.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CellStatus {
+    /// It finished.
+    Ok,
+    /// It failed; `error` says why.
+    Failed,
+}
+
+/// One line of `runs.jsonl`: one method x seed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CellRecord {
+    /// The method's name.
+    pub method: String,
+    /// The cell seed.
+    pub seed: u64,
+    /// Whether it finished.
+    pub status: CellStatus,
+    /// Why it failed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    /// FNV-1a hash of the resolved env, framework, plugins and seed.
+    pub config_hash: String,
+    /// The resolved learner config.
+    pub learner: serde_json::Value,
+    /// The resolved scheduler config.
+    pub scheduler: serde_json::Value,
+    /// Mean objectives over the evaluation episodes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub objectives: Option<Objectives>,
+    /// Each evaluation episode.
+    #[serde(default)]
+    pub episodes: Vec<EpisodeStats>,
+    /// The UAV's path in the first evaluation episode (m).
+    #[serde(default)]
+    pub trajectory: Vec<[f64; 2]>,
+    /// Environment steps taken (training and evaluation).
+    pub env_steps: u64,
+    /// Wall time of the cell (s).
+    pub wall_s: f64,
+    /// Environment steps per second of wall time.
+    pub steps_per_s: f64,
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file beside it, then a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ResultsError> {
+    let tmp = path.with_extension(format!(
+        "{}.tmp",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("")
+    ));
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
+        f.write_all(bytes).map_err(io_err(&tmp))?;
+        f.sync_all().map_err(io_err(&tmp))?;
+    }
+    std::fs::rename(&tmp, path).map_err(io_err(path))
+}
+
+/// Appends records to `runs.jsonl`, one line each, flushed to disk as each cell finishes.
+pub struct RunsWriter {
+    path: PathBuf,
+    file: std::fs::File,
+}
+
+impl RunsWriter {
+    /// Opens (creating) `path` for appending.
+    pub fn open(path: &Path) -> Result<RunsWriter, ResultsError> {
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(io_err(path))?;
+        Ok(RunsWriter {
+            path: path.to_path_buf(),
+            file,
+        })
+    }
+
+    /// Appends one record as one line.
+    pub fn append(&mut self, rec: &CellRecord) -> Result<(), ResultsError> {
+        let mut line = serde_json::to_string(rec).map_err(|e| ResultsError {
+            path: self.path.clone(),
+            source: e.into(),
+        })?;
+        line.push('\n');
+        self.file
+            .write_all(line.as_bytes())
+            .map_err(io_err(&self.path))?;
+        self.file.sync_data().map_err(io_err(&self.path))
+    }
+}
+
+/// Reads `runs.jsonl`. A line that does not parse (a write cut short by a crash) is skipped and
+/// reported in the second value.
+pub fn read_runs(path: &Path) -> Result<(Vec<CellRecord>, Vec<String>), ResultsError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok((Vec::new(), Vec::new())),
+        Err(e) => return Err(io_err(path)(e)),
+    };
+    let mut recs = Vec::new();
+    let mut skipped = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<CellRecord>(line) {
+            Ok(r) => recs.push(r),
+            Err(e) => skipped.push(format!(
+                "{}:{}: skipped an unreadable record: {e}",
+                path.display(),
+                i + 1
+            )),
+        }
+    }
+    Ok((recs, skipped))
+}
+
+/// One method's summary over its seeds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MethodSummary {
+    /// The method.
+    pub method: String,
+    /// Seeds that finished.
+    pub seeds_ok: usize,
+    /// Seeds that failed.
+    pub seeds_failed: usize,
+    /// Each metric's estimate over the finished seeds, by metric key.
+    pub metrics: std::collections::BTreeMap<String, Estimate>,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// The suite's name.
+    pub suite: String,
+    /// One entry per method, in suite order.
+    pub methods: Vec<MethodSummary>,
+}

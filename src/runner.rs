@@ -1,0 +1,420 @@
+//! The runner: expands a suite into cells (method x seed), runs them in parallel on rayon with
+//! indicatif progress, and writes the results directory as each cell finishes.
+
+use crate::report::{summarise, Csv, Exporter, Markdown};
+use crate::results::{
+    read_runs, write_atomic, CellRecord, CellStatus, Objectives, ResultsError, RunsWriter, Summary,
+};
+use crate::suite::{LoadedSuite, MethodSpec, Provenance, Suite};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use mecbench_sdk::rng::stream_rng;
+use mecbench_sdk::{derive_seed, LearnerInstance, UavMecEnv};
+use rayon::prelude::*;
+use std::panic::AssertUnwindSafe;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+use thiserror::Error;
+
+/// Why a run could not go on (cell failures are recorded, not raised).
+#[derive(Debug, Error)]
+pub enum RunError {
+    /// A results file could not be written.
+    #[error(transparent)]
+    Results(#[from] ResultsError),
+    /// The thread pool could not be built.
+    #[error("cannot start {jobs} worker threads: {msg}")]
+    Pool {
+        /// Threads asked for.
+        jobs: usize,
+        /// The error.
+        msg: String,
+    },
+    /// `--resume` without a results directory to resume.
+    #[error("{0}")]
+    Resume(String),
+}
+
+/// How to run a suite.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// The results directory (default `results/<suite>/<UTC timestamp>`).
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    pub jobs: Option<usize>,
+    /// Keep the finished cells found in `out` and run only the rest.
+    pub resume: bool,
+    /// Draw progress bars on stderr (hidden anyway when stderr is not a terminal).
+    pub progress: bool,
+    /// Run only the cells whose index modulo `shard.1` equals `shard.0`.
+    pub shard: Option<(usize, usize)>,
+}
+
+/// What a run produced.
+#[derive(Debug)]
+pub struct RunOutcome {
+    /// The results directory.
+    pub dir: PathBuf,
+    /// Every record, in suite order.
+    pub records: Vec<CellRecord>,
+    /// The summary over seeds.
+    pub summary: Summary,
+    /// Cells that ran in this invocation.
+    pub ran: usize,
+    /// Cells kept from an earlier run (`--resume`).
+    pub kept: usize,
+    /// Records that failed.
+    pub failed: usize,
+    /// Warnings (unreadable records skipped).
+    pub warnings: Vec<String>,
+}
+
+/// One method x seed.
+#[derive(Clone, Debug)]
+pub struct Cell {
+    /// Position in the suite's matrix (methods outer, seeds inner).
+    pub index: usize,
+    /// The method.
+    pub method: MethodSpec,
+    /// The seed.
+    pub seed: u64,
+    /// FNV-1a hash of everything that determines the cell's result.
+    pub hash: String,
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01B3);
+    }
+    h
+}
+
+/// The cells of a suite, in matrix order.
+pub fn cells(suite: &Suite) -> Vec<Cell> {
+    let env = suite.env.resolved();
+    let mut out = Vec::new();
+    for m in &suite.methods {
+        for &seed in &suite.seeds {
+            let key = serde_json::json!({
+                "env": env, "framework": suite.framework, "device": suite.device,
+                "learner": m.learner, "scheduler": m.scheduler, "seed": seed,
+            });
+            let hash = format!("{:016x}", fnv1a(key.to_string().as_bytes()));
+            out.push(Cell {
+                index: out.len(),
+                method: m.clone(),
+                seed,
+                hash,
+            });
+        }
+    }
+    out
+}
+
+/// What one cell computed.
+struct CellResult {
+    episodes: Vec<mecbench_sdk::env::EpisodeStats>,
+    trajectory: Vec<[f64; 2]>,
+    env_steps: u64,
+}
+
+/// Runs one cell: builds the method's policy on the seed's GD map and evaluates it on
+/// `eval_episodes` episodes whose seeds depend only on the cell seed, so that every method of a
+/// seed sees the same map and the same task arrivals.
+fn run_cell(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> Result<CellResult, String> {
+    let map_seed = derive_seed(cell.seed, "map", 0);
+    let mut env = UavMecEnv::new(&suite.env, map_seed, cell.method.scheduler.clone());
+    let instance = cell.method.learner.build().map_err(|e| e.to_string())?;
+    let LearnerInstance::Heuristic(mut policy) = instance;
+    let mut episodes = Vec::new();
+    let mut trajectory = Vec::new();
+    let mut steps = 0u64;
+    let n_eval = suite.framework.eval_episodes;
+    for e in 0..n_eval {
+        bar.set_message(format!(
+            "{} seed {}: episode {}/{}",
+            cell.method.name,
+            cell.seed,
+            e + 1,
+            n_eval
+        ));
+        env.set_record_path(e == 0);
+        env.reset(derive_seed(cell.seed, "eval", e as u64));
+        policy.begin_episode(&env).map_err(|e| e.to_string())?;
+        let mut rng = stream_rng(cell.seed, "policy", e as u64);
+        while !env.is_done() {
+            let c = policy.control(&env, &mut rng);
+            env.step_direct(c).map_err(|e| e.to_string())?;
+            steps += 1;
+        }
+        if e == 0 {
+            trajectory = env.path().to_vec();
+        }
+        episodes.push(env.stats().clone());
+    }
+    Ok(CellResult {
+        episodes,
+        trajectory,
+        env_steps: steps,
+    })
+}
+
+fn execute(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> CellRecord {
+    let start = Instant::now();
+    let result = std::panic::catch_unwind(AssertUnwindSafe(|| run_cell(suite, cell, bar)))
+        .unwrap_or_else(|p| {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(format!("panicked: {msg}"))
+        });
+    let wall_s = start.elapsed().as_secs_f64();
+    let learner = serde_json::to_value(&cell.method.learner).unwrap_or_default();
+    let scheduler = serde_json::to_value(&cell.method.scheduler).unwrap_or_default();
+    let base = CellRecord {
+        method: cell.method.name.clone(),
+        seed: cell.seed,
+        status: CellStatus::Ok,
+        error: None,
+        config_hash: cell.hash.clone(),
+        learner,
+        scheduler,
+        objectives: None,
+        episodes: Vec::new(),
+        trajectory: Vec::new(),
+        env_steps: 0,
+        wall_s,
+        steps_per_s: 0.0,
+    };
+    match result {
+        Ok(r) => CellRecord {
+            objectives: Some(Objectives::mean_of(&r.episodes)),
+            episodes: r.episodes,
+            trajectory: r.trajectory,
+            env_steps: r.env_steps,
+            steps_per_s: r.env_steps as f64 / wall_s.max(1e-9),
+            ..base
+        },
+        Err(e) => CellRecord {
+            status: CellStatus::Failed,
+            error: Some(e),
+            ..base
+        },
+    }
+}
+
+/// The current UTC time as `YYYYMMDDTHHMMSSZ`.
+pub fn utc_timestamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        (rem / 60) % 60,
+        rem % 60
+    )
+}
+
+fn provenance() -> Provenance {
+    let git_commit = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+    let host = std::fs::read_to_string("/etc/hostname")
+        .ok()
+        .map(|s| s.trim().to_string())
+        .or_else(|| std::env::var("HOSTNAME").ok());
+    Provenance {
+        git_commit,
+        host,
+        mecbench_version: env!("CARGO_PKG_VERSION").to_string(),
+        started_utc: utc_timestamp(),
+    }
+}
+
+/// Writes `summary.json`, `summary.csv` and `report.md` for `records`; returns the summary.
+pub fn write_reports(
+    dir: &Path,
+    suite: &Suite,
+    records: &[CellRecord],
+) -> Result<Summary, ResultsError> {
+    let names: Vec<String> = suite.methods.iter().map(|m| m.name.clone()).collect();
+    let summary = summarise(&suite.name, &names, records);
+    let json = serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n";
+    write_atomic(&dir.join("summary.json"), json.as_bytes())?;
+    let exporters: [&dyn Exporter; 2] = [&Markdown, &Csv];
+    for ex in exporters {
+        write_atomic(&dir.join(ex.file_name()), ex.render(&summary).as_bytes())?;
+    }
+    Ok(summary)
+}
+
+/// Runs `loaded` as `opts` says. Cell failures are recorded; only I/O problems are errors.
+pub fn run(loaded: &LoadedSuite, opts: &RunOptions) -> Result<RunOutcome, RunError> {
+    let suite = &loaded.suite;
+    let dir = match &opts.out {
+        Some(d) => d.clone(),
+        None if opts.resume => {
+            return Err(RunError::Resume(
+                "--resume needs the results directory (--out DIR)".into(),
+            ))
+        }
+        None => PathBuf::from("results")
+            .join(&suite.name)
+            .join(utc_timestamp()),
+    };
+    let mkdir = |p: &Path| {
+        std::fs::create_dir_all(p).map_err(|source| ResultsError {
+            path: p.to_path_buf(),
+            source,
+        })
+    };
+    mkdir(&dir)?;
+    let resolved_path = dir.join("suite.resolved.yaml");
+    if !(opts.resume && resolved_path.exists()) {
+        let mut s = suite.clone();
+        s.provenance = Some(provenance());
+        write_atomic(&resolved_path, s.to_resolved_yaml().as_bytes())?;
+    }
+
+    let runs_path = dir.join("runs.jsonl");
+    let (earlier, warnings) = if opts.resume {
+        read_runs(&runs_path)?
+    } else {
+        (vec![], vec![])
+    };
+    if !opts.resume {
+        write_atomic(&runs_path, b"")?;
+    }
+    let all = cells(suite);
+    let done: std::collections::HashSet<(String, u64, String)> = earlier
+        .iter()
+        .filter(|r| r.status == CellStatus::Ok)
+        .map(|r| (r.method.clone(), r.seed, r.config_hash.clone()))
+        .collect();
+    let in_shard = |c: &Cell| opts.shard.is_none_or(|(k, n)| c.index % n == k);
+    let pending: Vec<Cell> = all
+        .iter()
+        .filter(|c| in_shard(c) && !done.contains(&(c.method.name.clone(), c.seed, c.hash.clone())))
+        .cloned()
+        .collect();
+    let kept = all.len() - pending.len();
+
+    let jobs = opts
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .start_handler(|_| tch::set_num_threads(1))
+        .build()
+        .map_err(|e| RunError::Pool {
+            jobs,
+            msg: e.to_string(),
+        })?;
+
+    let multi = MultiProgress::with_draw_target(if opts.progress {
+        ProgressDrawTarget::stderr()
+    } else {
+        ProgressDrawTarget::hidden()
+    });
+    let total = multi.add(ProgressBar::new(pending.len() as u64));
+    total.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {pos}/{len} cells, {elapsed} elapsed, ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    total.set_prefix(suite.name.clone());
+    let cell_style = ProgressStyle::with_template("  {spinner} {msg}")
+        .unwrap_or_else(|_| ProgressStyle::default_spinner());
+
+    let writer = Mutex::new(RunsWriter::open(&runs_path)?);
+    let write_error: Mutex<Option<ResultsError>> = Mutex::new(None);
+    let fresh: Mutex<Vec<CellRecord>> = Mutex::new(Vec::new());
+    let suite_arc = Arc::new(suite.clone());
+    pool.install(|| {
+        pending.par_iter().for_each(|cell| {
+            let bar = multi.add(ProgressBar::new_spinner());
+            bar.set_style(cell_style.clone());
+            bar.enable_steady_tick(std::time::Duration::from_millis(200));
+            let rec = execute(&suite_arc, cell, &bar);
+            bar.finish_and_clear();
+            multi.remove(&bar);
+            if let Ok(mut w) = writer.lock() {
+                if let Err(e) = w.append(&rec) {
+                    if let Ok(mut slot) = write_error.lock() {
+                        slot.get_or_insert(e);
+                    }
+                }
+            }
+            if let Ok(mut f) = fresh.lock() {
+                f.push(rec);
+            }
+            total.inc(1);
+        })
+    });
+    total.finish_and_clear();
+    if let Some(e) = write_error.into_inner().ok().flatten() {
+        return Err(e.into());
+    }
+
+    // Join the kept and the fresh records, one per cell in matrix order, and rewrite runs.jsonl
+    // sorted so that two runs of one suite give the same file (wall times aside).
+    let fresh = fresh.into_inner().unwrap_or_default();
+    let mut by_cell: Vec<Option<CellRecord>> = vec![None; all.len()];
+    let index_of = |r: &CellRecord| {
+        all.iter()
+            .position(|c| c.method.name == r.method && c.seed == r.seed && c.hash == r.config_hash)
+    };
+    for r in earlier.into_iter().chain(fresh) {
+        if let Some(i) = index_of(&r) {
+            let better = match &by_cell[i] {
+                None => true,
+                Some(old) => old.status != CellStatus::Ok || r.status == CellStatus::Ok,
+            };
+            if better {
+                by_cell[i] = Some(r);
+            }
+        }
+    }
+    let records: Vec<CellRecord> = by_cell.into_iter().flatten().collect();
+    let mut text = String::new();
+    for r in &records {
+        text.push_str(&serde_json::to_string(r).unwrap_or_default());
+        text.push('\n');
+    }
+    write_atomic(&runs_path, text.as_bytes())?;
+    let summary = write_reports(&dir, suite, &records)?;
+    let failed = records
+        .iter()
+        .filter(|r| r.status == CellStatus::Failed)
+        .count();
+    Ok(RunOutcome {
+        dir,
+        ran: pending.len(),
+        kept,
+        failed,
+        records,
+        summary,
+        warnings,
+    })
+}

@@ -1,0 +1,402 @@
+//! Suites: loading a YAML suite file, filling defaults, checking ranges, and expanding its
+//! `methods:` and `grid:` into the list of methods to run.
+
+use mecbench_sdk::{validate, EnvConfig, Learner, LearnerInstance, Scheduler, UavMecEnv};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use thiserror::Error;
+
+/// Where in a suite file something went wrong.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Location {
+    /// Line, from 1.
+    pub line: usize,
+    /// Column, from 1.
+    pub column: usize,
+}
+
+/// Why a suite could not be loaded.
+#[derive(Debug, Error)]
+pub enum SuiteError {
+    /// The file could not be read.
+    #[error("{file}: cannot read the suite file: {source}")]
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The file is not a valid suite.
+    #[error("{}", render_invalid(.file, .location, .key, .message))]
+    Invalid {
+        /// The file.
+        file: PathBuf,
+        /// The position of the offending value, where known.
+        location: Option<Location>,
+        /// The key path of the offending value (`methods[0].scheduler.cooling`), where known.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+fn render_invalid(file: &Path, loc: &Option<Location>, key: &str, msg: &str) -> String {
+    let pos = match loc {
+        Some(l) => format!("{}:{}:{}", file.display(), l.line, l.column),
+        None => file.display().to_string(),
+    };
+    if key.is_empty() || key == "." || key == "?" {
+        format!("{pos}: {msg}")
+    } else {
+        format!("{pos}: key `{key}`: {msg}")
+    }
+}
+
+/// Where the policies run: tch's CPU or a CUDA device.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Device {
+    /// libtorch on the CPU.
+    #[default]
+    Cpu,
+    /// libtorch on the first CUDA device.
+    Cuda,
+}
+
+/// Settings of the evaluation (and, for learners, the evolutionary framework).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FrameworkConfig {
+    /// Episodes each policy is evaluated on, with fixed evaluation seeds derived from the cell
+    /// seed (the same for every method of a seed).
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub eval_episodes: usize,
+}
+
+impl Default for FrameworkConfig {
+    fn default() -> Self {
+        FrameworkConfig { eval_episodes: 5 }
+    }
+}
+
+/// One method: a learner and a scheduler under a name.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MethodSpec {
+    /// The name reports use.
+    pub name: String,
+    /// The learner plugin (`{kind: greedy, trajectory: {kind: tour}}`).
+    pub learner: Arc<dyn Learner>,
+    /// The scheduler plugin (`{kind: sa}`).
+    pub scheduler: Arc<dyn Scheduler>,
+}
+
+/// A cartesian product of learners and schedulers, named from a template.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridSpec {
+    /// Name template; `{learner}` and `{scheduler}` are replaced by the plugins' labels.
+    pub name: String,
+    /// The learners.
+    pub learner: Vec<Arc<dyn Learner>>,
+    /// The schedulers.
+    pub scheduler: Vec<Arc<dyn Scheduler>>,
+}
+
+/// Where a run came from, written into `suite.resolved.yaml`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// The git commit of the harness, if known.
+    pub git_commit: Option<String>,
+    /// The host that ran it.
+    pub host: Option<String>,
+    /// The mecbench version.
+    pub mecbench_version: String,
+    /// When the run started (UTC).
+    pub started_utc: String,
+}
+
+/// A suite, as written in YAML.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Suite {
+    /// The suite's name (used for the default results folder).
+    pub name: String,
+    /// The seeds every method runs with.
+    #[serde(deserialize_with = "non_empty_seeds")]
+    pub seeds: Vec<u64>,
+    /// The environment: preset `paper` with any field overridden.
+    #[serde(default)]
+    pub env: EnvConfig,
+    /// Evaluation and framework settings.
+    #[serde(default)]
+    pub framework: FrameworkConfig,
+    /// The tch device.
+    #[serde(default)]
+    pub device: Device,
+    /// Methods listed one by one.
+    #[serde(default)]
+    pub methods: Vec<MethodSpec>,
+    /// Methods as a cartesian product.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grid: Option<GridSpec>,
+    /// Set in `suite.resolved.yaml` only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<Provenance>,
+}
+
+fn non_empty_seeds<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<u64>, D::Error> {
+    let v = Vec::<u64>::deserialize(d)?;
+    if v.is_empty() {
+        return Err(serde::de::Error::custom("needs at least one seed"));
+    }
+    let mut sorted = v.clone();
+    sorted.sort_unstable();
+    if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+        return Err(serde::de::Error::custom(format!(
+            "seed {} is listed twice",
+            w[0]
+        )));
+    }
+    Ok(v)
+}
+
+/// A loaded suite: the file it came from and the suite with its grid expanded into methods.
+#[derive(Clone, Debug)]
+pub struct LoadedSuite {
+    /// The suite file.
+    pub file: PathBuf,
+    /// The suite, defaults filled, `grid` expanded into `methods` (and removed).
+    pub suite: Suite,
+}
+
+impl Suite {
+    /// The suite as YAML with every default filled in (`suite.resolved.yaml`).
+    pub fn to_resolved_yaml(&self) -> String {
+        let mut s = self.clone();
+        s.env = s.env.resolved();
+        serde_yaml::to_string(&s).unwrap_or_else(|e| format!("# cannot serialise: {e}\n"))
+    }
+}
+
+/// Reads and validates the suite at `path`.
+pub fn load(path: &Path) -> Result<LoadedSuite, SuiteError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SuiteError::Read {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    parse(&text, path)
+}
+
+/// Parses and validates suite text; `file` names it in errors.
+pub fn parse(text: &str, file: &Path) -> Result<LoadedSuite, SuiteError> {
+    let de = serde_yaml::Deserializer::from_str(text);
+    let mut suite: Suite = serde_path_to_error::deserialize(de).map_err(|e| {
+        let key = e.path().to_string();
+        let inner = e.into_inner();
+        let parsed = inner.location().map(|l| Location {
+            line: l.line(),
+            column: l.column(),
+        });
+        // serde_yaml places a range error raised by a field's `deserialize_with` at the start
+        // of the enclosing mapping; the key's own position is the later of the two.
+        let location = match (parsed, locate(text, &key)) {
+            (Some(a), Some(b)) => Some(if (b.line, b.column) > (a.line, a.column) {
+                b
+            } else {
+                a
+            }),
+            (a, b) => a.or(b),
+        };
+        SuiteError::Invalid {
+            file: file.to_path_buf(),
+            location,
+            key,
+            message: strip_position(&inner.to_string()),
+        }
+    })?;
+    let invalid = |key: &str, message: String| SuiteError::Invalid {
+        file: file.to_path_buf(),
+        location: locate(text, key),
+        key: key.to_string(),
+        message,
+    };
+    if suite.name.trim().is_empty()
+        || !suite
+            .name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+    {
+        return Err(invalid(
+            "name",
+            format!(
+                "`{}` must be non-empty and use only letters, digits, `-`, `_`, `.`",
+                suite.name
+            ),
+        ));
+    }
+    if let Err((k, msg)) = suite.env.check() {
+        return Err(invalid(&format!("env.{k}"), msg));
+    }
+    if let Some(grid) = suite.grid.take() {
+        if grid.learner.is_empty() || grid.scheduler.is_empty() {
+            return Err(invalid(
+                "grid",
+                "needs at least one learner and one scheduler".into(),
+            ));
+        }
+        for l in &grid.learner {
+            for s in &grid.scheduler {
+                let name = grid
+                    .name
+                    .replace("{learner}", &l.label())
+                    .replace("{scheduler}", s.typetag_name());
+                suite.methods.push(MethodSpec {
+                    name,
+                    learner: l.clone(),
+                    scheduler: s.clone(),
+                });
+            }
+        }
+    }
+    if suite.methods.is_empty() {
+        return Err(invalid(
+            "methods",
+            "the suite names no method (give `methods:` or `grid:`)".into(),
+        ));
+    }
+    dry_check(&suite).map_err(|(i, msg)| SuiteError::Invalid {
+        file: file.to_path_buf(),
+        location: locate_nth_value(text, &suite.methods[i].name, 1),
+        key: format!("methods[{i}].learner"),
+        message: msg,
+    })?;
+    let mut seen = std::collections::HashSet::new();
+    for (i, m) in suite.methods.iter().enumerate() {
+        if m.name.trim().is_empty() {
+            return Err(invalid(
+                &format!("methods[{i}].name"),
+                "a method needs a name".into(),
+            ));
+        }
+        if !seen.insert(m.name.clone()) {
+            return Err(SuiteError::Invalid {
+                file: file.to_path_buf(),
+                location: locate_nth_value(text, &m.name, 2),
+                key: format!("methods[{i}].name"),
+                message: format!("method name `{}` is used twice (a grid template may need `{{learner}}` or `{{scheduler}}`)", m.name),
+            });
+        }
+    }
+    Ok(LoadedSuite {
+        file: file.to_path_buf(),
+        suite,
+    })
+}
+
+/// Builds every method's policy on a sample episode of the suite's environment, so that a
+/// parameter that cannot work there (a circle that leaves the area, a speed above v_max) is
+/// reported before anything runs. Returns the index of the method and the message.
+fn dry_check(suite: &Suite) -> Result<(), (usize, String)> {
+    for (i, m) in suite.methods.iter().enumerate() {
+        let mut env = UavMecEnv::new(&suite.env, 0, m.scheduler.clone());
+        env.reset(0);
+        match m.learner.build().map_err(|e| (i, e.to_string()))? {
+            LearnerInstance::Heuristic(mut p) => {
+                p.begin_episode(&env).map_err(|e| (i, e.to_string()))?
+            }
+        }
+    }
+    Ok(())
+}
+
+/// serde_yaml prefixes its messages with its own key path (`env: `) and appends " at line L
+/// column C" (twice over when a plugin's error passes through typetag); both are reported apart.
+fn strip_position(msg: &str) -> String {
+    let mut out = msg.to_string();
+    let mut from = 0;
+    while let Some(i) = out[from..].find(" at line ").map(|i| i + from) {
+        let rest = &out[i + " at line ".len()..];
+        let digits = |t: &str| t.find(|c: char| !c.is_ascii_digit()).unwrap_or(t.len());
+        let n1 = digits(rest);
+        let after = &rest[n1..];
+        if n1 > 0 && after.starts_with(" column ") && digits(&after[8..]) > 0 {
+            let len = " at line ".len() + n1 + 8 + digits(&after[8..]);
+            out.replace_range(i..i + len, "");
+        } else {
+            from = i + 1;
+        }
+    }
+    let mut msg = out.as_str();
+    while let Some((prefix, rest)) = msg.split_once(": ") {
+        if prefix.is_empty() || prefix.contains(' ') {
+            break;
+        }
+        msg = rest;
+    }
+    msg.trim().to_string()
+}
+
+/// Finds the line of a dotted key path (`env.slots`) in YAML text: each segment's `name:` is
+/// searched for after the previous one. Good for the block and flow styles suites use.
+fn locate(text: &str, key: &str) -> Option<Location> {
+    let mut from = 0;
+    let mut found = None;
+    for seg in key.split('.') {
+        let seg = seg.split('[').next().unwrap_or(seg);
+        let rel = find_key(&text[from..], seg)?;
+        from += rel;
+        found = Some(from);
+        from += seg.len();
+    }
+    found.map(|off| offset_to_location(text, off))
+}
+
+fn find_key(text: &str, key: &str) -> Option<usize> {
+    let mut start = 0;
+    while let Some(i) = text[start..].find(key) {
+        let at = start + i;
+        let before_ok =
+            at == 0 || text[..at].ends_with(|c: char| c.is_whitespace() || c == '{' || c == ',');
+        let after = text[at + key.len()..].trim_start_matches([' ', '"', '\'']);
+        if before_ok && after.starts_with(':') {
+            return Some(at);
+        }
+        start = at + key.len();
+    }
+    None
+}
+
+/// The location of the `n`-th occurrence of `value` as a scalar (for duplicate names).
+fn locate_nth_value(text: &str, value: &str, n: usize) -> Option<Location> {
+    let mut count = 0;
+    let mut start = 0;
+    while let Some(i) = text[start..].find(value) {
+        let at = start + i;
+        let before = text[..at].trim_end_matches([' ', '"', '\'']);
+        if before.ends_with(':') {
+            count += 1;
+            if count == n {
+                return Some(offset_to_location(text, at));
+            }
+        }
+        start = at + value.len();
+    }
+    None
+}
+
+fn offset_to_location(text: &str, off: usize) -> Location {
+    let before = &text[..off];
+    let line = before.matches('\n').count() + 1;
+    let column = off - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+    Location { line, column }
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}", self.line, self.column)
+    }
+}
