@@ -19,8 +19,8 @@
 
 #![warn(missing_docs)]
 
+use mecbench_sdk::rand::Rng;
 use mecbench_sdk::{QueuedTask, Scheduler, SimRng};
-use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 /// Runs the queue in a uniformly random order: a baseline that any sensible scheduler should
@@ -72,7 +72,7 @@ mecbench_sdk::register_plugin! {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
+    use mecbench_sdk::rand::SeedableRng;
 
     /// A queue of `n` tasks; the scheduler ignores their contents.
     fn queue(n: usize) -> Vec<QueuedTask> {

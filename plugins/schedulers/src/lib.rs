@@ -58,9 +58,9 @@ pub(crate) fn fcfs_order(queue: &[QueuedTask], order: &mut Vec<usize>) {
 /// Helpers shared by the tests of every scheduler.
 #[cfg(test)]
 pub(crate) mod testutil {
+    use mecbench_sdk::SimRng as ChaCha8Rng;
     use mecbench_sdk::{schedule_cost, QueuedTask};
     use rand::Rng;
-    use rand_chacha::ChaCha8Rng;
 
     /// A task with the given arrival and work; generated at 0, `seq` = `seq`.
     pub fn task(arrival_s: f64, work_s: f64, seq: u64) -> QueuedTask {

@@ -313,7 +313,7 @@ mod tests {
     #[test]
     fn near_optimal_against_brute_force() {
         let sa = SimulatedAnnealing::default();
-        let mut inst_rng = SimRng::seed_from_u64(0x5A_8_2024);
+        let mut inst_rng = SimRng::seed_from_u64(0x05A8_2024);
         let mut sa_rng = SimRng::seed_from_u64(7);
         let mut base_rng = SimRng::seed_from_u64(0);
         let (mut sum_opt, mut sum_sa, mut sum_fcfs, mut sum_sjf) = (0.0, 0.0, 0.0, 0.0);

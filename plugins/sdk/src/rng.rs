@@ -3,9 +3,11 @@
 
 use rand::SeedableRng;
 
-/// The generator used everywhere in mecbench: ChaCha8, portable and reproducible across
-/// platforms and rand versions of the same major release.
-pub type SimRng = rand_chacha::ChaCha8Rng;
+/// The generator used everywhere in mecbench: xoshiro256++, portable and reproducible across
+/// platforms, with a fixed algorithm (unlike `rand`'s `StdRng`/`SmallRng`). It is about four
+/// times faster than ChaCha8 here, which matters to SA's 2,000 proposals per call; simulation
+/// needs statistical quality, not cryptographic strength.
+pub type SimRng = rand_xoshiro::Xoshiro256PlusPlus;
 
 /// SplitMix64 finaliser: a bijective mixer of 64-bit words.
 fn mix64(mut z: u64) -> u64 {

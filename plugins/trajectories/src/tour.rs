@@ -252,13 +252,38 @@ mod tests {
             let got = tour_length(&points, &order);
             let best = brute_force(&points);
             assert!(got >= best - 1e-6);
+            assert!(
+                is_two_optimal(&points, &order),
+                "seed {seed}: an improving 2-opt move is left"
+            );
             if got - best < 1e-6 {
                 optimal += 1;
             }
             worst = worst.max(got / best);
         }
+        // Recorded, not asserted: 2-opt is a heuristic with no fixed ratio bound.
         println!("7 points, {seeds} seeds: 2-opt optimal in {optimal}, worst ratio {worst:.4}");
-        assert!(worst < 1.10, "worst ratio {worst}");
+    }
+
+    /// No exchange of two edges (i, i+1), (j, j+1) of the closed tour shortens it.
+    fn is_two_optimal(points: &[[f64; 2]], order: &[usize]) -> bool {
+        let n = order.len();
+        let d = |a: usize, b: usize| {
+            let (p, q) = (points[order[a % n]], points[order[b % n]]);
+            (p[0] - q[0]).hypot(p[1] - q[1])
+        };
+        for i in 0..n {
+            for j in i + 2..n {
+                if i == 0 && j == n - 1 {
+                    continue;
+                }
+                let delta = d(i, j) + d(i + 1, j + 1) - d(i, i + 1) - d(j, j + 1);
+                if delta < -1e-9 {
+                    return false;
+                }
+            }
+        }
+        true
     }
 
     #[test]

@@ -501,7 +501,9 @@ impl UavMecEnv {
             for k in 0..self.active.len() {
                 let (i, sig) = self.active[k];
                 let rate = self.phys.rate_bps(sig, total - sig);
-                self.stream(i, rate, cursor, dt);
+                // The GD (or GDs) whose buffer set `dt` empties now, whatever rounding says.
+                let empties = self.gds[i].bits / rate <= dt;
+                self.stream(i, rate, cursor, dt, empties);
             }
             rx_time += dt * self.active.len() as f64;
             cursor += dt;
@@ -512,8 +514,9 @@ impl UavMecEnv {
     }
 
     /// Sends `rate * dt` bits of GD `i`'s buffer, FIFO, from time `cursor`; a task whose last
-    /// bit arrives joins the UAV queue at that time.
-    fn stream(&mut self, i: usize, rate: f64, cursor: f64, dt: f64) {
+    /// bit arrives joins the UAV queue at that time. With `empties` the whole buffer goes: the
+    /// caller found that it fits in `dt`, so a rounding residue must not keep it open.
+    fn stream(&mut self, i: usize, rate: f64, cursor: f64, dt: f64, empties: bool) {
         let mut budget = rate * dt;
         let mut used_s = 0.0;
         let g = &mut self.gds[i];
@@ -521,8 +524,7 @@ impl UavMecEnv {
             if head.first_bit_s.is_nan() {
                 head.first_bit_s = cursor + used_s;
             }
-            // A relative tolerance absorbs rounding in bits / rate * rate.
-            if head.bits_left <= budget * (1.0 + 1e-12) + 1e-9 {
+            if empties || head.bits_left <= budget * (1.0 + 1e-12) {
                 used_s = (used_s + head.bits_left / rate).min(dt);
                 budget -= head.bits_left;
                 let arrival = cursor + used_s;
@@ -544,7 +546,10 @@ impl UavMecEnv {
                 break;
             }
         }
-        if g.tasks.is_empty() || g.bits < 0.0 {
+        if g.tasks.is_empty() {
+            g.bits = 0.0;
+        } else if g.bits < g.tasks[0].bits_left {
+            // Rounding drift in the running total: recount it.
             g.bits = g.tasks.iter().map(|t| t.bits_left).sum();
         }
     }
@@ -787,6 +792,21 @@ mod tests {
             any_penalty,
             "random moves in a small area should leave it sometimes"
         );
+    }
+
+    #[test]
+    fn rounding_drift_in_a_buffer_does_not_stall_the_uplink() {
+        // A regression test: on this map and episode (found by a search over 20,000 episodes of
+        // random actions) rounding drift once left a GD's running bit count below its head
+        // task, and the uplink loop spun forever on zero-length events.
+        let cfg = EnvConfig::default();
+        let mut e = env(&cfg, 1);
+        run_random_episode(&mut e, 14_000);
+        let s = e.stats().clone();
+        let (age_sum, n_left) = unfinished_ages(&e);
+        assert_eq!(s.generated, s.completed + s.unfinished);
+        assert_eq!(s.unfinished, n_left);
+        assert!(close(s.f1_task_s, s.completed_delay_sum_s + age_sum, 1e-9));
     }
 
     #[test]
