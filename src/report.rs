@@ -1,7 +1,7 @@
 //! Reports of a results directory: the summary over seeds and its exporters (one small unit per
 //! format behind [`Exporter`]).
 
-use crate::results::{CellRecord, CellStatus, MethodSummary, Objectives, Summary};
+use crate::results::{CellRecord, CellStatus, MethodSummary, Summary};
 use crate::stats::Estimate;
 
 /// A metric of the summary table.
@@ -12,47 +12,65 @@ pub struct Metric {
     pub header: &'static str,
     /// Decimals shown.
     pub decimals: usize,
-    /// How to read it from a cell's objectives.
-    pub get: fn(&Objectives) -> f64,
+    /// How to read it from a finished cell (`None` where it does not apply).
+    pub get: fn(&CellRecord) -> Option<f64>,
 }
 
-/// The metrics every method reports, in table order.
+/// The metrics every method reports, in table order. A column that no method has is left out.
 pub const METRICS: &[Metric] = &[
     Metric {
         key: "f1_task_s",
         header: "f1 total delay (task-s)",
         decimals: 0,
-        get: |o| o.f1_task_s,
+        get: |r| r.objectives.as_ref().map(|o| o.f1_task_s),
     },
     Metric {
         key: "f2_j",
         header: "f2 total energy (J)",
         decimals: 0,
-        get: |o| o.f2_j,
+        get: |r| r.objectives.as_ref().map(|o| o.f2_j),
     },
     Metric {
         key: "mean_task_delay_s",
         header: "mean task delay (s)",
         decimals: 2,
-        get: |o| o.mean_task_delay_s,
+        get: |r| r.objectives.as_ref().map(|o| o.mean_task_delay_s),
     },
     Metric {
         key: "completed",
         header: "tasks completed",
         decimals: 1,
-        get: |o| o.completed,
+        get: |r| r.objectives.as_ref().map(|o| o.completed),
     },
     Metric {
         key: "unfinished",
         header: "tasks unfinished",
         decimals: 1,
-        get: |o| o.unfinished,
+        get: |r| r.objectives.as_ref().map(|o| o.unfinished),
     },
     Metric {
         key: "penalised_slots",
         header: "penalised slots",
         decimals: 1,
-        get: |o| o.penalised_slots,
+        get: |r| r.objectives.as_ref().map(|o| o.penalised_slots),
+    },
+    Metric {
+        key: "weighted_return",
+        header: "weighted return",
+        decimals: 2,
+        get: |r| Some(r.weighted_return),
+    },
+    Metric {
+        key: "weighted_return_before",
+        header: "before training",
+        decimals: 2,
+        get: |r| r.weighted_return_before,
+    },
+    Metric {
+        key: "steps_per_s",
+        header: "env steps/s",
+        decimals: 0,
+        get: |r| r.weighted_return_before.map(|_| r.steps_per_s),
     },
 ];
 
@@ -62,15 +80,15 @@ pub fn summarise(suite: &str, methods: &[String], records: &[CellRecord]) -> Sum
         .iter()
         .map(|m| {
             let mine: Vec<&CellRecord> = records.iter().filter(|r| &r.method == m).collect();
-            let ok: Vec<&Objectives> = mine
+            let ok: Vec<&CellRecord> = mine
                 .iter()
+                .copied()
                 .filter(|r| r.status == CellStatus::Ok)
-                .filter_map(|r| r.objectives.as_ref())
                 .collect();
             let metrics = METRICS
                 .iter()
                 .filter_map(|met| {
-                    let xs: Vec<f64> = ok.iter().map(|o| (met.get)(o)).collect();
+                    let xs: Vec<f64> = ok.iter().filter_map(|r| (met.get)(r)).collect();
                     Estimate::of(&xs).map(|e| (met.key.to_string(), e))
                 })
                 .collect();
@@ -89,6 +107,14 @@ pub fn summarise(suite: &str, methods: &[String], records: &[CellRecord]) -> Sum
         suite: suite.to_string(),
         methods,
     }
+}
+
+/// The metrics that at least one method of `s` has.
+fn present(s: &Summary) -> Vec<&'static Metric> {
+    METRICS
+        .iter()
+        .filter(|m| s.methods.iter().any(|x| x.metrics.contains_key(m.key)))
+        .collect()
 }
 
 /// One output format of a summary.
@@ -122,11 +148,12 @@ impl Exporter for Markdown {
             "# {}\n\nMean ± 95% interval half-width over seeds (Student t).\n\n| method | seeds |",
             s.suite
         );
-        for m in METRICS {
+        let cols = present(s);
+        for m in &cols {
             out.push_str(&format!(" {} |", m.header));
         }
         out.push_str("\n|---|---|");
-        for _ in METRICS {
+        for _ in &cols {
             out.push_str("---|");
         }
         out.push('\n');
@@ -158,8 +185,9 @@ impl Exporter for Csv {
     }
 
     fn render(&self, s: &Summary) -> String {
+        let cols = present(s);
         let mut out = String::from("method,seeds_ok,seeds_failed");
-        for m in METRICS {
+        for m in &cols {
             out.push_str(&format!(",{k}_mean,{k}_ci95", k = m.key));
         }
         out.push('\n');
@@ -170,7 +198,7 @@ impl Exporter for Csv {
                 m.method.clone()
             };
             out.push_str(&format!("{name},{},{}", m.seeds_ok, m.seeds_failed));
-            for met in METRICS {
+            for met in &cols {
                 match m.metrics.get(met.key) {
                     Some(e) => out.push_str(&format!(
                         ",{},{}",
@@ -189,6 +217,7 @@ impl Exporter for Csv {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::results::Objectives;
 
     fn rec(method: &str, seed: u64, f1: f64, ok: bool) -> CellRecord {
         CellRecord {
@@ -203,6 +232,13 @@ mod tests {
             config_hash: String::new(),
             learner: serde_json::Value::Null,
             scheduler: serde_json::Value::Null,
+            weight: vec![0.5, 0.5],
+            returns: vec![],
+            weighted_return: 0.0,
+            returns_before: None,
+            weighted_return_before: None,
+            train_iterations: 0,
+            train_curve: vec![],
             objectives: ok.then(|| Objectives {
                 f1_task_s: f1,
                 ..Objectives::default()

@@ -98,7 +98,30 @@ pub struct CellRecord {
     pub learner: serde_json::Value,
     /// The resolved scheduler config.
     pub scheduler: serde_json::Value,
-    /// Mean objectives over the evaluation episodes.
+    /// The preference weight of the method.
+    #[serde(default)]
+    pub weight: Vec<f64>,
+    /// Mean undiscounted return vector of the (deterministic) policy over the evaluation
+    /// episodes, after training.
+    #[serde(default)]
+    pub returns: Vec<f64>,
+    /// `weight . returns`.
+    #[serde(default)]
+    pub weighted_return: f64,
+    /// The same before training (learning methods only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub returns_before: Option<Vec<f64>>,
+    /// `weight . returns_before`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weighted_return_before: Option<f64>,
+    /// Training iterations run.
+    #[serde(default)]
+    pub train_iterations: usize,
+    /// Per training iteration: mean weighted return of the training episodes that ended in it
+    /// (null when none ended).
+    #[serde(default)]
+    pub train_curve: Vec<Option<f64>>,
+    /// Mean objectives over the evaluation episodes (UAV-MEC only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub objectives: Option<Objectives>,
     /// Each evaluation episode.

@@ -5,10 +5,15 @@ use crate::report::{summarise, Csv, Exporter, Markdown};
 use crate::results::{
     read_runs, write_atomic, CellRecord, CellStatus, Objectives, ResultsError, RunsWriter, Summary,
 };
-use crate::suite::{LoadedSuite, MethodSpec, Provenance, Suite};
+use crate::suite::{Device, LoadedSuite, MethodSpec, Provenance, Suite};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use mecbench_sdk::env::EnvKind;
+use mecbench_sdk::mo::{Pendulum, UavMecMoEnv};
 use mecbench_sdk::rng::stream_rng;
-use mecbench_sdk::{derive_seed, LearnerInstance, UavMecEnv};
+use mecbench_sdk::EnvConfig;
+use mecbench_sdk::{
+    derive_seed, Agent, BuildContext, EnvFactory, LearnerInstance, MoEnv, UavMecEnv, VecEnv,
+};
 use rayon::prelude::*;
 use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
@@ -80,6 +85,10 @@ pub struct Cell {
     pub seed: u64,
     /// FNV-1a hash of everything that determines the cell's result.
     pub hash: String,
+    /// The environment it runs on (the method's or the suite's), resolved.
+    pub env: EnvConfig,
+    /// Its training iterations.
+    pub iterations: usize,
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {
@@ -93,12 +102,14 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 
 /// The cells of a suite, in matrix order.
 pub fn cells(suite: &Suite) -> Vec<Cell> {
-    let env = suite.env.resolved();
     let mut out = Vec::new();
     for m in &suite.methods {
+        let env = suite.env_for(m).resolved();
+        let iterations = suite.iterations_for(m);
         for &seed in &suite.seeds {
             let key = serde_json::json!({
-                "env": env, "framework": suite.framework, "device": suite.device,
+                "env": env, "eval_episodes": suite.framework.eval_episodes,
+                "iterations": iterations, "device": suite.device, "weight": m.weight,
                 "learner": m.learner, "scheduler": m.scheduler, "seed": seed,
             });
             let hash = format!("{:016x}", fnv1a(key.to_string().as_bytes()));
@@ -107,6 +118,8 @@ pub fn cells(suite: &Suite) -> Vec<Cell> {
                 method: m.clone(),
                 seed,
                 hash,
+                env: env.clone(),
+                iterations,
             });
         }
     }
@@ -114,51 +127,223 @@ pub fn cells(suite: &Suite) -> Vec<Cell> {
 }
 
 /// What one cell computed.
+#[derive(Default)]
 struct CellResult {
     episodes: Vec<mecbench_sdk::env::EpisodeStats>,
     trajectory: Vec<[f64; 2]>,
     env_steps: u64,
+    returns: Vec<f64>,
+    returns_before: Option<Vec<f64>>,
+    train_iterations: usize,
+    train_curve: Vec<Option<f64>>,
 }
 
-/// Runs one cell: builds the method's policy on the seed's GD map and evaluates it on
-/// `eval_episodes` episodes whose seeds depend only on the cell seed, so that every method of a
-/// seed sees the same map and the same task arrivals.
-fn run_cell(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> Result<CellResult, String> {
-    let map_seed = derive_seed(cell.seed, "map", 0);
-    let mut env = UavMecEnv::new(&suite.env, map_seed, cell.method.scheduler.clone());
-    let instance = cell.method.learner.build().map_err(|e| e.to_string())?;
-    let LearnerInstance::Heuristic(mut policy) = instance;
-    let mut episodes = Vec::new();
-    let mut trajectory = Vec::new();
-    let mut steps = 0u64;
-    let n_eval = suite.framework.eval_episodes;
-    for e in 0..n_eval {
-        bar.set_message(format!(
-            "{} seed {}: episode {}/{}",
-            cell.method.name,
-            cell.seed,
-            e + 1,
-            n_eval
-        ));
-        env.set_record_path(e == 0);
-        env.reset(derive_seed(cell.seed, "eval", e as u64));
-        policy.begin_episode(&env).map_err(|e| e.to_string())?;
-        let mut rng = stream_rng(cell.seed, "policy", e as u64);
-        while !env.is_done() {
-            let c = policy.control(&env, &mut rng);
-            env.step_direct(c).map_err(|e| e.to_string())?;
-            steps += 1;
-        }
-        if e == 0 {
-            trajectory = env.path().to_vec();
-        }
-        episodes.push(env.stats().clone());
+/// The context a method's learner is built with for a cell seed.
+pub fn build_context(
+    env: &EnvConfig,
+    device: Device,
+    method: &MethodSpec,
+    seed: u64,
+) -> BuildContext {
+    let m = env.num_objectives();
+    let (obs_dim, act_dim) = match env.kind {
+        EnvKind::UavMec => (env.obs_dim(), 3),
+        EnvKind::Pendulum => (3, 1),
+    };
+    BuildContext {
+        obs_dim,
+        act_dim,
+        num_objectives: m,
+        weight: method.weight_for(m),
+        seed: derive_seed(seed, "agent", 0),
+        cuda: device == Device::Cuda,
     }
-    Ok(CellResult {
-        episodes,
-        trajectory,
-        env_steps: steps,
-    })
+}
+
+/// An environment an agent is evaluated on, kept concrete so that the UAV's statistics can be
+/// read after each episode.
+enum EvalEnv {
+    Uav(UavMecMoEnv),
+    Pendulum(Pendulum),
+}
+
+impl EvalEnv {
+    fn new(env: &EnvConfig, method: &MethodSpec, map_seed: u64) -> EvalEnv {
+        match env.kind {
+            EnvKind::UavMec => {
+                EvalEnv::Uav(UavMecMoEnv::new(env, map_seed, method.scheduler.clone()))
+            }
+            EnvKind::Pendulum => EvalEnv::Pendulum(Pendulum::new(env.pendulum_objectives == 2)),
+        }
+    }
+
+    fn mo(&mut self) -> &mut dyn MoEnv {
+        match self {
+            EvalEnv::Uav(e) => e,
+            EvalEnv::Pendulum(e) => e,
+        }
+    }
+}
+
+/// Evaluation of a policy: the return vector of each episode, and for UAV-MEC the episode
+/// statistics and the first episode's path.
+#[derive(Default)]
+struct Evaluation {
+    returns: Vec<Vec<f64>>,
+    episodes: Vec<mecbench_sdk::env::EpisodeStats>,
+    trajectory: Vec<[f64; 2]>,
+    steps: u64,
+}
+
+impl Evaluation {
+    fn mean_return(&self) -> Vec<f64> {
+        let n = self.returns.len().max(1) as f64;
+        let m = self.returns.first().map_or(0, Vec::len);
+        (0..m)
+            .map(|k| self.returns.iter().map(|r| r[k]).sum::<f64>() / n)
+            .collect()
+    }
+}
+
+/// Runs the deterministic policy of `agent` on `eval_episodes` episodes whose seeds depend only
+/// on the cell seed (so every method of a seed sees the same episodes).
+fn evaluate_agent(suite: &Suite, cell: &Cell, agent: &mut dyn Agent) -> Evaluation {
+    let seed = cell.seed;
+    let mut env = EvalEnv::new(&cell.env, &cell.method, derive_seed(seed, "map", 0));
+    let mut ev = Evaluation::default();
+    let (od, ad, m) = {
+        let e = env.mo();
+        (e.obs_dim(), e.act_dim(), e.num_objectives())
+    };
+    let mut obs = vec![0f32; od];
+    let mut act = vec![0f32; ad];
+    let mut rew = vec![0f64; m];
+    for e in 0..suite.framework.eval_episodes {
+        if let EvalEnv::Uav(u) = &mut env {
+            u.env.set_record_path(e == 0);
+        }
+        env.mo()
+            .reset(derive_seed(seed, "eval", e as u64), &mut obs);
+        let mut ret = vec![0f64; m];
+        loop {
+            agent.act(&obs, true, &mut act);
+            let done = env.mo().step(&act, &mut obs, &mut rew);
+            ev.steps += 1;
+            for k in 0..m {
+                ret[k] += rew[k];
+            }
+            if done {
+                break;
+            }
+        }
+        ev.returns.push(ret);
+        if let EvalEnv::Uav(u) = &env {
+            if e == 0 {
+                ev.trajectory = u.env.path().to_vec();
+            }
+            ev.episodes.push(u.env.stats().clone());
+        }
+    }
+    ev
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Runs one cell. A heuristic policy is evaluated on `eval_episodes` episodes on the seed's GD
+/// map. An agent is evaluated, trained `iterations` times under the method's weight, and
+/// evaluated again on the same episodes.
+fn run_cell(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> Result<CellResult, String> {
+    let ctx = build_context(&cell.env, suite.device, &cell.method, cell.seed);
+    let instance = cell.method.learner.build(&ctx).map_err(|e| e.to_string())?;
+    let n_eval = suite.framework.eval_episodes;
+    match instance {
+        LearnerInstance::Heuristic(mut policy) => {
+            let map_seed = derive_seed(cell.seed, "map", 0);
+            let mut env = UavMecEnv::new(&cell.env, map_seed, cell.method.scheduler.clone());
+            let mut r = CellResult::default();
+            let mut returns = Vec::new();
+            for e in 0..n_eval {
+                bar.set_message(format!(
+                    "{} seed {}: episode {}/{}",
+                    cell.method.name,
+                    cell.seed,
+                    e + 1,
+                    n_eval
+                ));
+                env.set_record_path(e == 0);
+                env.reset(derive_seed(cell.seed, "eval", e as u64));
+                policy.begin_episode(&env).map_err(|e| e.to_string())?;
+                let mut rng = stream_rng(cell.seed, "policy", e as u64);
+                while !env.is_done() {
+                    let c = policy.control(&env, &mut rng);
+                    env.step_direct(c).map_err(|e| e.to_string())?;
+                    r.env_steps += 1;
+                }
+                if e == 0 {
+                    r.trajectory = env.path().to_vec();
+                }
+                returns.push(env.stats().reward_sum.to_vec());
+                r.episodes.push(env.stats().clone());
+            }
+            r.returns = Evaluation {
+                returns,
+                ..Default::default()
+            }
+            .mean_return();
+            Ok(r)
+        }
+        LearnerInstance::Agent(mut agent) => {
+            let before = evaluate_agent(suite, cell, agent.as_mut());
+            let map_seed = derive_seed(cell.seed, "map", 0);
+            let env_cfg = cell.env.clone();
+            let scheduler = cell.method.scheduler.clone();
+            let factory: EnvFactory = match cell.env.kind {
+                EnvKind::UavMec => Arc::new(move || {
+                    Box::new(UavMecMoEnv::new(&env_cfg, map_seed, scheduler.clone()))
+                        as Box<dyn MoEnv>
+                }),
+                EnvKind::Pendulum => {
+                    let two = cell.env.pendulum_objectives == 2;
+                    Arc::new(move || Box::new(Pendulum::new(two)) as Box<dyn MoEnv>)
+                }
+            };
+            let mut venv = VecEnv::new(
+                &factory,
+                agent.num_envs(),
+                derive_seed(cell.seed, "train", 0),
+            );
+            let iters = cell.iterations;
+            let mut curve = Vec::with_capacity(iters);
+            for it in 0..iters {
+                let rep = agent.train(&mut venv, 1).map_err(|e| e.to_string())?;
+                let w = agent.weight().to_vec();
+                let mean = (!rep.episode_returns.is_empty()).then(|| {
+                    rep.episode_returns.iter().map(|r| dot(&w, r)).sum::<f64>()
+                        / rep.episode_returns.len() as f64
+                });
+                curve.push(mean);
+                bar.set_message(format!(
+                    "{} seed {}: iteration {}/{iters}, training return {}",
+                    cell.method.name,
+                    cell.seed,
+                    it + 1,
+                    mean.map_or("-".into(), |m| format!("{m:.2}"))
+                ));
+            }
+            let after = evaluate_agent(suite, cell, agent.as_mut());
+            Ok(CellResult {
+                env_steps: venv.steps() + before.steps + after.steps,
+                returns: after.mean_return(),
+                returns_before: Some(before.mean_return()),
+                train_iterations: iters,
+                train_curve: curve,
+                trajectory: after.trajectory,
+                episodes: after.episodes,
+            })
+        }
+    }
 }
 
 fn execute(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> CellRecord {
@@ -175,7 +360,15 @@ fn execute(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> CellRecord {
     let wall_s = start.elapsed().as_secs_f64();
     let learner = serde_json::to_value(&cell.method.learner).unwrap_or_default();
     let scheduler = serde_json::to_value(&cell.method.scheduler).unwrap_or_default();
+    let weight = cell.method.weight_for(cell.env.num_objectives());
     let base = CellRecord {
+        weight: weight.clone(),
+        returns: Vec::new(),
+        weighted_return: 0.0,
+        returns_before: None,
+        weighted_return_before: None,
+        train_iterations: 0,
+        train_curve: Vec::new(),
         method: cell.method.name.clone(),
         seed: cell.seed,
         status: CellStatus::Ok,
@@ -192,7 +385,13 @@ fn execute(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> CellRecord {
     };
     match result {
         Ok(r) => CellRecord {
-            objectives: Some(Objectives::mean_of(&r.episodes)),
+            objectives: (!r.episodes.is_empty()).then(|| Objectives::mean_of(&r.episodes)),
+            weighted_return: dot(&weight, &r.returns),
+            weighted_return_before: r.returns_before.as_ref().map(|b| dot(&weight, b)),
+            returns: r.returns,
+            returns_before: r.returns_before,
+            train_iterations: r.train_iterations,
+            train_curve: r.train_curve,
             episodes: r.episodes,
             trajectory: r.trajectory,
             env_steps: r.env_steps,

@@ -1,6 +1,7 @@
 //! Suites: loading a YAML suite file, filling defaults, checking ranges, and expanding its
 //! `methods:` and `grid:` into the list of methods to run.
 
+use mecbench_sdk::env::EnvKind;
 use mecbench_sdk::{validate, EnvConfig, Learner, LearnerInstance, Scheduler, UavMecEnv};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -73,11 +74,17 @@ pub struct FrameworkConfig {
     /// seed (the same for every method of a seed).
     #[serde(deserialize_with = "validate::at_least_one")]
     pub eval_episodes: usize,
+    /// Training iterations of each learning method under its fixed weight (one policy update
+    /// each: see the learner's `steps_per_iter`). Greedy methods ignore it.
+    pub iterations: usize,
 }
 
 impl Default for FrameworkConfig {
     fn default() -> Self {
-        FrameworkConfig { eval_episodes: 5 }
+        FrameworkConfig {
+            eval_episodes: 5,
+            iterations: 10,
+        }
     }
 }
 
@@ -89,8 +96,55 @@ pub struct MethodSpec {
     pub name: String,
     /// The learner plugin (`{kind: greedy, trajectory: {kind: tour}}`).
     pub learner: Arc<dyn Learner>,
-    /// The scheduler plugin (`{kind: sa}`).
+    /// The scheduler plugin (`{kind: sa}`; ignored by the Pendulum environment).
+    #[serde(default = "default_scheduler")]
     pub scheduler: Arc<dyn Scheduler>,
+    /// The preference weight over the objectives (non-negative, sums to 1); equal by default.
+    #[serde(
+        default,
+        deserialize_with = "weight_opt",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub weight: Option<Vec<f64>>,
+    /// This method's environment, instead of the suite's (a whole environment: its defaults
+    /// are the preset's, not the suite's `env`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub env: Option<EnvConfig>,
+    /// This method's training iterations, instead of `framework.iterations`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub iterations: Option<usize>,
+}
+
+impl MethodSpec {
+    /// The method's weight for `m` objectives: as given, or equal.
+    pub fn weight_for(&self, m: usize) -> Vec<f64> {
+        self.weight
+            .clone()
+            .unwrap_or_else(|| vec![1.0 / m as f64; m])
+    }
+}
+
+fn default_scheduler() -> Arc<dyn Scheduler> {
+    // FCFS is always registered (plugins/schedulers); a suite that names none gets it.
+    serde_yaml::from_str::<Box<dyn Scheduler>>("kind: fcfs")
+        .map(Arc::from)
+        .unwrap_or_else(|_| unreachable!("the fcfs scheduler is linked into the harness"))
+}
+
+fn weight_opt<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Vec<f64>>, D::Error> {
+    let w = Vec::<f64>::deserialize(d)?;
+    if w.is_empty() || w.iter().any(|x| !x.is_finite() || *x < 0.0) {
+        return Err(serde::de::Error::custom(
+            "a weight needs non-negative finite numbers",
+        ));
+    }
+    let sum: f64 = w.iter().sum();
+    if (sum - 1.0).abs() > 1e-6 {
+        return Err(serde::de::Error::custom(format!(
+            "a weight must sum to 1, got {sum}"
+        )));
+    }
+    Ok(Some(w))
 }
 
 /// A cartesian product of learners and schedulers, named from a template.
@@ -103,6 +157,13 @@ pub struct GridSpec {
     pub learner: Vec<Arc<dyn Learner>>,
     /// The schedulers.
     pub scheduler: Vec<Arc<dyn Scheduler>>,
+    /// The weight of every method of the grid (equal by default).
+    #[serde(
+        default,
+        deserialize_with = "weight_opt",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub weight: Option<Vec<f64>>,
 }
 
 /// Where a run came from, written into `suite.resolved.yaml`.
@@ -174,6 +235,16 @@ pub struct LoadedSuite {
 }
 
 impl Suite {
+    /// The environment `method` runs on: its own, or the suite's.
+    pub fn env_for<'a>(&'a self, method: &'a MethodSpec) -> &'a EnvConfig {
+        method.env.as_ref().unwrap_or(&self.env)
+    }
+
+    /// The training iterations of `method`.
+    pub fn iterations_for(&self, method: &MethodSpec) -> usize {
+        method.iterations.unwrap_or(self.framework.iterations)
+    }
+
     /// The suite as YAML with every default filled in (`suite.resolved.yaml`).
     pub fn to_resolved_yaml(&self) -> String {
         let mut s = self.clone();
@@ -241,6 +312,11 @@ pub fn parse(text: &str, file: &Path) -> Result<LoadedSuite, SuiteError> {
     if let Err((k, msg)) = suite.env.check() {
         return Err(invalid(&format!("env.{k}"), msg));
     }
+    for (i, m) in suite.methods.iter().enumerate() {
+        if let Some(Err((k, msg))) = m.env.as_ref().map(EnvConfig::check) {
+            return Err(invalid(&format!("methods[{i}].env.{k}"), msg));
+        }
+    }
     if let Some(grid) = suite.grid.take() {
         if grid.learner.is_empty() || grid.scheduler.is_empty() {
             return Err(invalid(
@@ -258,6 +334,9 @@ pub fn parse(text: &str, file: &Path) -> Result<LoadedSuite, SuiteError> {
                     name,
                     learner: l.clone(),
                     scheduler: s.clone(),
+                    weight: grid.weight.clone(),
+                    env: None,
+                    iterations: None,
                 });
             }
         }
@@ -302,12 +381,36 @@ pub fn parse(text: &str, file: &Path) -> Result<LoadedSuite, SuiteError> {
 /// reported before anything runs. Returns the index of the method and the message.
 fn dry_check(suite: &Suite) -> Result<(), (usize, String)> {
     for (i, m) in suite.methods.iter().enumerate() {
-        let mut env = UavMecEnv::new(&suite.env, 0, m.scheduler.clone());
-        env.reset(0);
-        match m.learner.build().map_err(|e| (i, e.to_string()))? {
-            LearnerInstance::Heuristic(mut p) => {
-                p.begin_episode(&env).map_err(|e| (i, e.to_string()))?
+        let env = suite.env_for(m);
+        let m_obj = env.num_objectives();
+        if let Some(w) = &m.weight {
+            if w.len() != m_obj {
+                return Err((
+                    i,
+                    format!(
+                        "weight has {} entries; the environment has {m_obj} objectives",
+                        w.len()
+                    ),
+                ));
             }
+        }
+        let ctx = crate::runner::build_context(env, suite.device, m, 0);
+        match m.learner.build(&ctx).map_err(|e| (i, e.to_string()))? {
+            LearnerInstance::Heuristic(mut p) => {
+                if env.kind != EnvKind::UavMec {
+                    return Err((
+                        i,
+                        format!(
+                            "learner `{}` flies the UAV: it needs `env: {{kind: uav-mec}}`",
+                            m.learner.typetag_name()
+                        ),
+                    ));
+                }
+                let mut sim = UavMecEnv::new(env, 0, m.scheduler.clone());
+                sim.reset(0);
+                p.begin_episode(&sim).map_err(|e| (i, e.to_string()))?
+            }
+            LearnerInstance::Agent(_) => {}
         }
     }
     Ok(())

@@ -38,7 +38,7 @@ mecbench_sdk::register_plugin! {
 
 #[typetag::serde(name = "greedy")]
 impl Learner for Greedy {
-    fn build(&self) -> Result<LearnerInstance, PluginError> {
+    fn build(&self, _ctx: &mecbench_sdk::BuildContext) -> Result<LearnerInstance, PluginError> {
         Ok(LearnerInstance::Heuristic(Box::new(GreedyPolicy::new(
             self.trajectory.clone(),
         ))))

@@ -4,9 +4,19 @@
 //! | tag | policy |
 //! |---|---|
 //! | `greedy` | flies a fixed [`Trajectory`](mecbench_sdk::Trajectory) and serves the nearest eligible GD |
+//! | `ppo` | multi-objective PPO (clipped surrogate, GAE, vector critic) |
+//! | `tdl` | target distribution learning, the paper's Algorithm 4 (eqs. 24-31) |
+//! | `sac` | multi-objective SAC (twin vector critics, entropy tuning) |
+//! | `td3` | multi-objective TD3 (twin vector critics, target smoothing, delayed actor) |
 
 #![warn(missing_docs)]
 
 mod greedy;
+mod offpolicy;
+mod onpolicy;
+mod ppo;
+mod sac;
+mod td3;
+mod tdl;
 
 pub use greedy::{Greedy, GreedyPolicy};

@@ -18,6 +18,12 @@ pub enum PluginError {
     /// A scheduler returned something that is not a permutation of the queue.
     #[error("scheduler `{0}` returned an order that is not a permutation of its queue")]
     BadOrder(String),
+    /// Training failed (a NaN loss, a libtorch error).
+    #[error("training failed: {0}")]
+    Training(String),
+    /// Saving or loading parameters failed.
+    #[error("{0}")]
+    Io(String),
     /// A plugin that does not support the requested operation.
     #[error("{0}")]
     Unsupported(String),

@@ -4,8 +4,10 @@
 //! (env-model.md, step 3: heading, distance, the GDs to serve), or a trainable agent.
 
 use crate::env::UavMecEnv;
+use crate::mo::VecEnv;
 use crate::{PluginError, SimRng};
 use std::fmt::Debug;
+use std::path::Path;
 
 /// The direct control of one slot: a move and at most one GD to serve.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,21 +24,76 @@ pub struct DirectControl {
 pub enum LearnerInstance {
     /// A fixed rule that never learns (the greedy baselines).
     Heuristic(Box<dyn HeuristicPolicy>),
+    /// A trainable multi-objective agent (PPO, TDL, SAC, TD3).
+    Agent(Box<dyn Agent>),
 }
 
 impl Debug for LearnerInstance {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             LearnerInstance::Heuristic(_) => f.write_str("LearnerInstance::Heuristic"),
+            LearnerInstance::Agent(_) => f.write_str("LearnerInstance::Agent"),
         }
     }
+}
+
+/// What a learner needs to know to build an agent.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BuildContext {
+    /// Observation length.
+    pub obs_dim: usize,
+    /// Action length (actions lie in [-1, 1]).
+    pub act_dim: usize,
+    /// Number of objectives.
+    pub num_objectives: usize,
+    /// The preference weight w (sums to 1) the agent optimises w . r for.
+    pub weight: Vec<f64>,
+    /// Seed of the agent's own RNG: initial weights, action noise, minibatch order, replay
+    /// sampling all come from it.
+    pub seed: u64,
+    /// Run the networks on CUDA (`device: cuda`).
+    pub cuda: bool,
+}
+
+/// What a call to [`Agent::train`] did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TrainReport {
+    /// Environment steps taken in this call.
+    pub env_steps: u64,
+    /// Undiscounted return vectors of the training episodes that ended in this call.
+    pub episode_returns: Vec<Vec<f64>>,
+    /// Mean losses of the last iteration, by name (for logs).
+    pub losses: Vec<(String, f64)>,
+}
+
+/// A trainable multi-objective agent with a vector critic, optimising the weighted return.
+pub trait Agent: Send {
+    /// Trains for `iterations` policy updates on `envs` (an on-policy iteration is a batch of
+    /// `steps_per_iter` steps then its epochs; an off-policy one is `steps_per_iter` steps with
+    /// one gradient update each, after `learning_starts`).
+    fn train(&mut self, envs: &mut VecEnv, iterations: usize) -> Result<TrainReport, PluginError>;
+    /// The action for one observation: the policy's mean when `deterministic`, else a sample.
+    fn act(&mut self, obs: &[f32], deterministic: bool, action: &mut [f32]);
+    /// A child task: a copy of this agent (parameters, normalisers) that trains under
+    /// `weight`, with its own RNG stream `seed`.
+    fn child(&self, weight: &[f64], seed: u64) -> Result<Box<dyn Agent>, PluginError>;
+    /// The weight it optimises.
+    fn weight(&self) -> &[f64];
+    /// How many environment copies it trains on at once.
+    fn num_envs(&self) -> usize {
+        1
+    }
+    /// Writes its parameters and normalisers under `dir`.
+    fn save(&self, dir: &Path) -> Result<(), PluginError>;
+    /// Reads what [`Agent::save`] wrote.
+    fn load(&mut self, dir: &Path) -> Result<(), PluginError>;
 }
 
 /// A learner's configuration.
 #[typetag::serde(tag = "kind")]
 pub trait Learner: Send + Sync + Debug {
-    /// Builds the policy.
-    fn build(&self) -> Result<LearnerInstance, PluginError>;
+    /// Builds the policy for an environment and a weight.
+    fn build(&self, ctx: &BuildContext) -> Result<LearnerInstance, PluginError>;
 
     /// A short label for method names made by a suite's `grid:` (`{learner}`); the tag by
     /// default. The greedy learner adds its trajectory (`greedy-circle`).

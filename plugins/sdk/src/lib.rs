@@ -8,6 +8,8 @@
 pub mod env;
 pub mod error;
 pub mod learner;
+pub mod mo;
+pub mod nn;
 pub mod registry;
 pub mod rng;
 pub mod scheduler;
@@ -16,7 +18,10 @@ pub mod validate;
 
 pub use env::{EnvConfig, UavMecEnv};
 pub use error::PluginError;
-pub use learner::{DirectControl, HeuristicPolicy, Learner, LearnerInstance};
+pub use learner::{
+    Agent, BuildContext, DirectControl, HeuristicPolicy, Learner, LearnerInstance, TrainReport,
+};
+pub use mo::{EnvFactory, MoEnv, VecEnv};
 pub use registry::{PluginInfo, PluginKind};
 pub use rng::{derive_seed, SimRng};
 pub use scheduler::{schedule_cost, QueuedTask, Scheduler};

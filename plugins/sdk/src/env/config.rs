@@ -13,6 +13,17 @@ pub enum Preset {
     Paper,
 }
 
+/// Which environment a suite runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EnvKind {
+    /// The UAV-MEC simulator (every other field of [`EnvConfig`] applies).
+    #[default]
+    UavMec,
+    /// Gymnasium's Pendulum-v1, to validate learners (only `pendulum_objectives` applies).
+    Pendulum,
+}
+
 /// The propagation environment of Al-Hourani et al. (2014), setting `los_a`, `los_b`,
 /// `eta_los_db`, `eta_nlos_db` unless those are given.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -77,6 +88,10 @@ impl<'de> Deserialize<'de> for UniformRange {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
+    /// The environment: `uav-mec` (default) or `pendulum`.
+    pub kind: EnvKind,
+    /// Pendulum only: 1 objective (Gymnasium's reward) or 2 (swing-up cost, torque energy).
+    pub pendulum_objectives: usize,
     /// The base configuration the other fields override.
     pub preset: Preset,
     /// Area width and height x_max, y_max (m).
@@ -183,6 +198,8 @@ pub struct EnvConfig {
 impl Default for EnvConfig {
     fn default() -> Self {
         EnvConfig {
+            kind: EnvKind::UavMec,
+            pendulum_objectives: 1,
             preset: Preset::Paper,
             area_m: [1000.0, 1000.0],
             altitude_m: 100.0,
@@ -241,6 +258,12 @@ impl EnvConfig {
 
     /// Checks the constraints that span several fields. The message names the field.
     pub fn check(&self) -> Result<(), (String, String)> {
+        if !(1..=2).contains(&self.pendulum_objectives) {
+            return Err((
+                "pendulum_objectives".into(),
+                format!("must be 1 or 2, got {}", self.pendulum_objectives),
+            ));
+        }
         if self.max_elevation_off_nadir_rad >= std::f64::consts::FRAC_PI_2 {
             return Err((
                 "max_elevation_off_nadir_rad".into(),
@@ -263,6 +286,14 @@ impl EnvConfig {
             }
         }
         Ok(())
+    }
+
+    /// Number of objectives of the environment.
+    pub fn num_objectives(&self) -> usize {
+        match self.kind {
+            EnvKind::UavMec => 2,
+            EnvKind::Pendulum => self.pendulum_objectives,
+        }
     }
 
     /// Number of observation values: 5 + 2N, or 5 + 4N with `observe_gd_positions`.

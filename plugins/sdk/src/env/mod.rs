@@ -4,5 +4,5 @@ mod config;
 pub mod physics;
 mod sim;
 
-pub use config::{EnvConfig, Preset, Propagation, UniformRange};
+pub use config::{EnvConfig, EnvKind, Preset, Propagation, UniformRange};
 pub use sim::{EpisodeStats, SlotOutcome, StepError, UavMecEnv};

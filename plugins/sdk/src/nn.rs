@@ -1,0 +1,310 @@
+//! tch building blocks shared by the learners: seeded MLPs, running normalisers, the diagonal
+//! Gaussian policy's log-density, soft target updates, and save/load of parameters.
+//!
+//! Every random draw is made by the caller's [`SimRng`]: weights are initialised here from it
+//! (never from libtorch's global generator, which is process-wide and races between threads).
+
+use crate::SimRng;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, Module};
+use tch::{Device, Kind, Tensor};
+
+/// Hidden activation of an MLP.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    /// tanh (PPO/TDL default).
+    #[default]
+    Tanh,
+    /// ReLU (SAC/TD3 default).
+    Relu,
+}
+
+/// A multilayer perceptron `in -> hidden... -> out`, linear output.
+#[derive(Debug)]
+pub struct Mlp {
+    layers: Vec<nn::Linear>,
+    act: Activation,
+}
+
+impl Mlp {
+    /// Builds the layers under `path` (named `l0`, `l1`, ...).
+    pub fn new(
+        path: &nn::Path<'_>,
+        input: usize,
+        hidden: &[usize],
+        output: usize,
+        act: Activation,
+    ) -> Mlp {
+        let mut dims = vec![input as i64];
+        dims.extend(hidden.iter().map(|&h| h as i64));
+        dims.push(output as i64);
+        let layers = dims
+            .windows(2)
+            .enumerate()
+            .map(|(i, w)| nn::linear(path / format!("l{i}"), w[0], w[1], Default::default()))
+            .collect();
+        Mlp { layers, act }
+    }
+
+    /// Number of layers.
+    pub fn depth(&self) -> usize {
+        self.layers.len()
+    }
+}
+
+impl Module for Mlp {
+    fn forward(&self, xs: &Tensor) -> Tensor {
+        let mut x = xs.shallow_clone();
+        let last = self.layers.len() - 1;
+        for (i, l) in self.layers.iter().enumerate() {
+            x = l.forward(&x);
+            if i < last {
+                x = match self.act {
+                    Activation::Tanh => x.tanh(),
+                    Activation::Relu => x.relu(),
+                };
+            }
+        }
+        x
+    }
+}
+
+/// Overwrites every variable of `vs` from `rng`, in name order so the result is reproducible:
+/// weights uniform in +-sqrt(1 / fan_in) (PyTorch's default range for linear layers), biases
+/// zero, and the output layers of names listed in `small_out` scaled by `out_scale` (a small
+/// last layer gives a near-zero initial mean action or value).
+pub fn seeded_init(vs: &nn::VarStore, rng: &mut SimRng, small_out: &[&str], out_scale: f64) {
+    let mut vars: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+    vars.sort_by(|a, b| a.0.cmp(&b.0));
+    tch::no_grad(|| {
+        for (name, t) in vars {
+            let size = t.size();
+            let numel: i64 = size.iter().product();
+            let vals: Vec<f32> = if name.ends_with("bias") {
+                vec![0.0; numel as usize]
+            } else if size.len() == 2 {
+                let bound = (1.0 / size[1] as f64).sqrt();
+                let scale = if small_out.iter().any(|p| name.starts_with(p)) {
+                    out_scale
+                } else {
+                    1.0
+                };
+                (0..numel)
+                    .map(|_| (rng.random_range(-bound..bound) * scale) as f32)
+                    .collect()
+            } else {
+                // Other parameters (log-stds, log-alpha) keep the value they were created with.
+                continue;
+            };
+            let src = Tensor::from_slice(&vals)
+                .view(size.as_slice())
+                .to_device(t.device());
+            let mut t = t;
+            t.copy_(&src);
+        }
+    });
+}
+
+/// Marks the last layer of every MLP under the given prefixes (for [`seeded_init`]): the
+/// variable names of an MLP at `name` with `depth` layers end in `l{depth-1}.weight`.
+pub fn last_layer(prefix: &str, depth: usize) -> String {
+    format!("{prefix}.l{}", depth - 1)
+}
+
+/// Running mean and variance (Welford / parallel update), as in OpenAI baselines' normalisers.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunningMeanStd {
+    /// Running mean per dimension.
+    pub mean: Vec<f64>,
+    /// Running variance per dimension.
+    pub var: Vec<f64>,
+    /// Samples seen (starts at a small epsilon).
+    pub count: f64,
+}
+
+impl RunningMeanStd {
+    /// A normaliser for `dim` values: mean 0, variance 1, count 1e-4.
+    pub fn new(dim: usize) -> Self {
+        RunningMeanStd {
+            mean: vec![0.0; dim],
+            var: vec![1.0; dim],
+            count: 1e-4,
+        }
+    }
+
+    /// Folds in a batch of rows of `dim` values each (flattened).
+    pub fn update(&mut self, batch: &[f32]) {
+        let d = self.mean.len();
+        if d == 0 || batch.is_empty() {
+            return;
+        }
+        let n = (batch.len() / d) as f64;
+        let mut bm = vec![0.0; d];
+        for row in batch.chunks_exact(d) {
+            for (m, &x) in bm.iter_mut().zip(row) {
+                *m += x as f64;
+            }
+        }
+        bm.iter_mut().for_each(|m| *m /= n);
+        let mut bv = vec![0.0; d];
+        for row in batch.chunks_exact(d) {
+            for ((v, &x), m) in bv.iter_mut().zip(row).zip(&bm) {
+                *v += (x as f64 - m).powi(2);
+            }
+        }
+        bv.iter_mut().for_each(|v| *v /= n);
+        self.merge(&bm, &bv, n);
+    }
+
+    /// Folds in a batch given by its mean, variance and count.
+    pub fn merge(&mut self, batch_mean: &[f64], batch_var: &[f64], batch_count: f64) {
+        let tot = self.count + batch_count;
+        for k in 0..self.mean.len() {
+            let delta = batch_mean[k] - self.mean[k];
+            let m_a = self.var[k] * self.count;
+            let m_b = batch_var[k] * batch_count;
+            let m2 = m_a + m_b + delta * delta * self.count * batch_count / tot;
+            self.mean[k] += delta * batch_count / tot;
+            self.var[k] = m2 / tot;
+        }
+        self.count = tot;
+    }
+
+    /// Normalises `x` in place: (x - mean) / sqrt(var + 1e-8), clipped to +-`clip`.
+    pub fn normalise(&self, x: &mut [f32], clip: f32) {
+        let d = self.mean.len();
+        for row in x.chunks_exact_mut(d) {
+            for k in 0..d {
+                let z = ((row[k] as f64 - self.mean[k]) / (self.var[k] + 1e-8).sqrt()) as f32;
+                row[k] = z.clamp(-clip, clip);
+            }
+        }
+    }
+
+    /// The standard deviation per dimension, sqrt(var + 1e-8).
+    pub fn std(&self) -> Vec<f64> {
+        self.var.iter().map(|v| (v + 1e-8).sqrt()).collect()
+    }
+}
+
+/// Log-density of a diagonal Gaussian, summed over the last dimension:
+/// -0.5 sum(((a - mu) / sigma)^2) - sum(log sigma) - 0.5 d log(2 pi).
+pub fn gaussian_log_prob(actions: &Tensor, mean: &Tensor, log_std: &Tensor) -> Tensor {
+    let d = *actions.size().last().unwrap_or(&1) as f64;
+    let z = (actions - mean) / log_std.exp();
+    (z.pow_tensor_scalar(2)
+        .sum_dim_intlist(-1, false, Kind::Float)
+        * -0.5)
+        - log_std.sum_dim_intlist(-1, false, Kind::Float)
+        - 0.5 * d * (2.0 * std::f64::consts::PI).ln()
+}
+
+/// Soft update of the target parameters: target = (1 - tau) target + tau source, by name.
+pub fn soft_update(target: &mut nn::VarStore, source: &nn::VarStore, tau: f64) {
+    let src = source.variables();
+    tch::no_grad(|| {
+        for (name, mut t) in target.variables() {
+            if let Some(s) = src.get(&name) {
+                let v = &t * (1.0 - tau) + s * tau;
+                t.copy_(&v);
+            }
+        }
+    });
+}
+
+/// A standard normal matrix of `rows x cols` drawn from `rng` (Box-Muller), on `device`.
+pub fn normal_tensor(rng: &mut SimRng, rows: usize, cols: usize, device: Device) -> Tensor {
+    let n = rows * cols;
+    let mut v = Vec::with_capacity(n);
+    while v.len() < n {
+        let u1: f64 = rng.random::<f64>().max(1e-300);
+        let u2: f64 = rng.random::<f64>();
+        let r = (-2.0 * u1.ln()).sqrt();
+        v.push((r * (2.0 * std::f64::consts::PI * u2).cos()) as f32);
+        if v.len() < n {
+            v.push((r * (2.0 * std::f64::consts::PI * u2).sin()) as f32);
+        }
+    }
+    Tensor::from_slice(&v)
+        .view([rows as i64, cols as i64])
+        .to_device(device)
+}
+
+/// One standard normal draw from `rng`.
+pub fn normal(rng: &mut SimRng) -> f64 {
+    let u1: f64 = rng.random::<f64>().max(1e-300);
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// A rows x cols f32 tensor from a flat slice.
+pub fn matrix(v: &[f32], rows: usize, cols: usize, device: Device) -> Tensor {
+    Tensor::from_slice(v)
+        .view([rows as i64, cols as i64])
+        .to_device(device)
+}
+
+/// The values of a tensor as a flat `Vec<f32>`.
+pub fn to_vec(t: &Tensor) -> Vec<f32> {
+    let t = t
+        .to_device(Device::Cpu)
+        .to_kind(Kind::Float)
+        .contiguous()
+        .view(-1);
+    Vec::<f32>::try_from(&t).unwrap_or_default()
+}
+
+/// Parses `device: cpu | cuda` into a tch device; CUDA falls back to an error when absent.
+pub fn device(cuda: bool) -> Result<Device, String> {
+    if !cuda {
+        return Ok(Device::Cpu);
+    }
+    if tch::Cuda::is_available() {
+        Ok(Device::Cuda(0))
+    } else {
+        Err("device: cuda was asked for, but libtorch finds no CUDA device".into())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn seeded_init_is_reproducible() {
+        let make = |seed| {
+            let vs = nn::VarStore::new(Device::Cpu);
+            let m = Mlp::new(&(vs.root() / "pi"), 3, &[8, 8], 2, Activation::Tanh);
+            seeded_init(&vs, &mut SimRng::seed_from_u64(seed), &["pi.l2"], 0.01);
+            let x = Tensor::from_slice(&[0.1f32, -0.2, 0.3]).view([1, 3]);
+            to_vec(&m.forward(&x))
+        };
+        assert_eq!(make(1), make(1));
+        assert_ne!(make(1), make(2));
+    }
+
+    #[test]
+    fn running_mean_std_matches_the_batch_formula() {
+        // Rows (1, 10), (2, 20), (3, 30), (4, 40): mean (2.5, 25), population variance
+        // (1.25, 125). With the 1e-4 prior the result is within 1e-4 relative of these.
+        let mut r = RunningMeanStd::new(2);
+        r.update(&[1.0, 10.0, 2.0, 20.0]);
+        r.update(&[3.0, 30.0, 4.0, 40.0]);
+        assert!((r.mean[0] - 2.5).abs() < 1e-3 && (r.mean[1] - 25.0).abs() < 1e-2);
+        assert!((r.var[0] - 1.25).abs() < 1e-3 && (r.var[1] - 125.0).abs() < 0.1);
+    }
+
+    #[test]
+    fn gaussian_log_prob_by_hand() {
+        // a = mu + sigma: each dimension contributes -0.5 - log sigma - 0.5 log 2 pi.
+        let mean = Tensor::from_slice(&[0.0f32, 1.0]).view([1, 2]);
+        let log_std = Tensor::from_slice(&[0.0f32, (2.0f32).ln()]);
+        let a = Tensor::from_slice(&[1.0f32, 3.0]).view([1, 2]);
+        let lp = gaussian_log_prob(&a, &mean, &log_std).double_value(&[0]);
+        let expect = -1.0 - 2f64.ln() - (2.0 * std::f64::consts::PI).ln();
+        assert!((lp - expect).abs() < 1e-5, "{lp} vs {expect}");
+    }
+}
