@@ -163,23 +163,25 @@ pub fn build_context(
 /// An environment an agent is evaluated on, kept concrete so that the UAV's statistics can be
 /// read after each episode.
 enum EvalEnv {
-    Uav(UavMecMoEnv),
+    Uav(Box<UavMecMoEnv>),
     Pendulum(Pendulum),
 }
 
 impl EvalEnv {
     fn new(env: &EnvConfig, method: &MethodSpec, map_seed: u64) -> EvalEnv {
         match env.kind {
-            EnvKind::UavMec => {
-                EvalEnv::Uav(UavMecMoEnv::new(env, map_seed, method.scheduler.clone()))
-            }
+            EnvKind::UavMec => EvalEnv::Uav(Box::new(UavMecMoEnv::new(
+                env,
+                map_seed,
+                method.scheduler.clone(),
+            ))),
             EnvKind::Pendulum => EvalEnv::Pendulum(Pendulum::new(env.pendulum_objectives == 2)),
         }
     }
 
     fn mo(&mut self) -> &mut dyn MoEnv {
         match self {
-            EvalEnv::Uav(e) => e,
+            EvalEnv::Uav(e) => e.as_mut(),
             EvalEnv::Pendulum(e) => e,
         }
     }

@@ -8,7 +8,10 @@ fn every_expected_plugin_is_registered() {
     // Linking the harness links every plugin crate (src/plugins.rs).
     mecbench::plugins::linked();
     let names = |k| plugins_of(k).iter().map(|p| p.name).collect::<Vec<_>>();
-    assert_eq!(names(PluginKind::Learner), ["greedy"]);
+    assert_eq!(
+        names(PluginKind::Learner),
+        ["greedy", "ppo", "sac", "td3", "tdl"]
+    );
     assert_eq!(
         names(PluginKind::Scheduler),
         ["fcfs", "priority", "random", "sa", "sjf"]

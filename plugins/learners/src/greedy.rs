@@ -90,7 +90,7 @@ impl HeuristicPolicy for GreedyPolicy {
 mod tests {
     use super::*;
     use mecbench_sdk::env::EpisodeStats;
-    use mecbench_sdk::{EnvConfig, QueuedTask, Scheduler};
+    use mecbench_sdk::{BuildContext, EnvConfig, QueuedTask, Scheduler};
     use rand::SeedableRng;
 
     /// First come, first served: by arrival at the UAV, then upload order.
@@ -110,6 +110,19 @@ mod tests {
         }
     }
 
+    /// The context the harness gives a greedy method on the default environment.
+    fn ctx() -> BuildContext {
+        let env = EnvConfig::default();
+        BuildContext {
+            obs_dim: env.obs_dim(),
+            act_dim: 3,
+            num_objectives: 2,
+            weight: vec![0.5, 0.5],
+            seed: 1,
+            cuda: false,
+        }
+    }
+
     fn learner(yaml: &str) -> Box<dyn Learner> {
         serde_yaml::from_str(yaml).expect("learner yaml")
     }
@@ -117,7 +130,9 @@ mod tests {
     /// One episode of the default environment: map seed and episode seed `seed`.
     fn episode(l: &dyn Learner, seed: u64) -> EpisodeStats {
         let mut env = UavMecEnv::new(&EnvConfig::default(), seed, Arc::new(TestFifo));
-        let LearnerInstance::Heuristic(mut policy) = l.build().expect("build");
+        let LearnerInstance::Heuristic(mut policy) = l.build(&ctx()).expect("build") else {
+            panic!("greedy builds a heuristic")
+        };
         let mut rng = SimRng::seed_from_u64(seed ^ 0x5EED);
         env.reset(seed);
         policy.begin_episode(&env).expect("begin");
@@ -150,7 +165,9 @@ mod tests {
     fn a_trajectory_that_does_not_fit_fails_at_the_episode_start() {
         let l = learner("kind: greedy\ntrajectory: {kind: circle, radius_m: 600}");
         let env = UavMecEnv::new(&EnvConfig::default(), 1, Arc::new(TestFifo));
-        let LearnerInstance::Heuristic(mut policy) = l.build().unwrap();
+        let LearnerInstance::Heuristic(mut policy) = l.build(&ctx()).expect("build") else {
+            panic!("greedy builds a heuristic")
+        };
         assert!(matches!(
             policy.begin_episode(&env),
             Err(PluginError::InvalidParam { .. })

@@ -20,3 +20,7 @@ mod td3;
 mod tdl;
 
 pub use greedy::{Greedy, GreedyPolicy};
+pub use ppo::Ppo;
+pub use sac::Sac;
+pub use td3::Td3;
+pub use tdl::Tdl;

@@ -1,1 +1,585 @@
-//! (being written)
+//! `ppo`: multi-objective PPO, the policy optimiser of PGMORL's MOPG (Xu et al. 2020) and of the
+//! paper's rival EMO-PPO-SA: a clipped surrogate (Schulman et al. 2017, eq. 7) on the weighted
+//! advantage A_w = w . A of a vector critic (paper eq. 24), GAE (Schulman et al. 2016), a
+//! state-independent log-std diagonal Gaussian, observation and per-objective return
+//! normalisation (see `onpolicy`).
+
+use crate::onpolicy::{self, invalid, Core};
+use mecbench_sdk::nn::{gaussian_log_prob, Activation};
+use mecbench_sdk::{
+    validate, Agent, BuildContext, Learner, LearnerInstance, PluginError, TrainReport, VecEnv,
+};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use tch::nn::{self, OptimizerConfig};
+use tch::{Kind, Tensor};
+
+/// Multi-objective PPO. Defaults are PGMORL's (docs/algorithms.md, "MOPG").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ppo {
+    /// Adam learning rate.
+    #[serde(deserialize_with = "validate::positive")]
+    pub lr: f64,
+    /// Adam's epsilon (PGMORL: 1e-5).
+    #[serde(deserialize_with = "validate::positive")]
+    pub eps: f64,
+    /// Discount factor gamma.
+    #[serde(deserialize_with = "validate::unit_open")]
+    pub gamma: f64,
+    /// Advantages by GAE (true) or by plain discounted returns minus the critic (false).
+    pub use_gae: bool,
+    /// GAE's lambda.
+    #[serde(deserialize_with = "validate::probability")]
+    pub gae_lambda: f64,
+    /// Clip range epsilon of the surrogate: ratios outside [1 - eps, 1 + eps] get no gradient.
+    #[serde(deserialize_with = "validate::positive")]
+    pub clip_param: f64,
+    /// Weight of the value loss 0.5 (V - R)^2 in the total loss.
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub value_loss_coef: f64,
+    /// Weight of the entropy bonus (PGMORL: 0).
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub entropy_coef: f64,
+    /// Global gradient-norm clip.
+    #[serde(deserialize_with = "validate::positive")]
+    pub max_grad_norm: f64,
+    /// Environment steps per iteration, over all env copies.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub steps_per_iter: usize,
+    /// Passes over each batch.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub epochs: usize,
+    /// Minibatches per pass (minibatch size = steps_per_iter / minibatches).
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub minibatches: usize,
+    /// Environment copies stepped together.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub num_envs: usize,
+    /// Hidden layer sizes of the actor and of the critic.
+    #[serde(deserialize_with = "onpolicy::hidden_layers")]
+    pub hidden: Vec<usize>,
+    /// Hidden activation.
+    pub activation: Activation,
+    /// Initial log standard deviation of the Gaussian (PGMORL: 0, sigma = 1).
+    #[serde(deserialize_with = "validate::finite")]
+    pub log_std_init: f64,
+}
+
+impl Default for Ppo {
+    fn default() -> Self {
+        Ppo {
+            lr: 3e-4,
+            eps: 1e-5,
+            gamma: 0.995,
+            use_gae: true,
+            gae_lambda: 0.95,
+            clip_param: 0.2,
+            value_loss_coef: 0.5,
+            entropy_coef: 0.0,
+            max_grad_norm: 0.5,
+            steps_per_iter: 2048,
+            epochs: 10,
+            minibatches: 32,
+            num_envs: 4,
+            hidden: vec![64, 64],
+            activation: Activation::Tanh,
+            log_std_init: 0.0,
+        }
+    }
+}
+
+mecbench_sdk::register_plugin! {
+    kind: Learner,
+    name: "ppo",
+    config: Ppo,
+    summary: "multi-objective PPO: clipped surrogate on w . A of a vector critic, GAE",
+    params: [
+        "lr" => "Adam learning rate (3e-4)",
+        "eps" => "Adam epsilon (1e-5)",
+        "gamma" => "discount factor (0.995)",
+        "use_gae" => "advantages by GAE, else discounted returns minus the critic (true)",
+        "gae_lambda" => "GAE lambda (0.95)",
+        "clip_param" => "surrogate clip range (0.2)",
+        "value_loss_coef" => "value loss weight (0.5)",
+        "entropy_coef" => "entropy bonus weight (0)",
+        "max_grad_norm" => "gradient norm clip (0.5)",
+        "steps_per_iter" => "env steps per iteration, over all copies (2048)",
+        "epochs" => "passes over each batch (10)",
+        "minibatches" => "minibatches per pass (32)",
+        "num_envs" => "env copies stepped together (4)",
+        "hidden" => "hidden layer sizes of actor and critic ([64, 64])",
+        "activation" => "hidden activation, tanh or relu (tanh)",
+        "log_std_init" => "initial log-std of the Gaussian (0)",
+    ],
+}
+
+#[typetag::serde(name = "ppo")]
+impl Learner for Ppo {
+    fn build(&self, ctx: &BuildContext) -> Result<LearnerInstance, PluginError> {
+        Ok(LearnerInstance::Agent(Box::new(PpoAgent::new(
+            self.clone(),
+            ctx,
+        )?)))
+    }
+}
+
+/// The PPO clipped surrogate loss (Schulman et al. 2017, eq. 7, negated for minimisation):
+/// -mean(min(rho A, clip(rho, 1 - eps, 1 + eps) A)) for probability ratios `ratio` rho.
+pub(crate) fn clipped_surrogate_loss(ratio: &Tensor, adv: &Tensor, clip: f64) -> Tensor {
+    let surr1 = ratio * adv;
+    let surr2 = ratio.clamp(1.0 - clip, 1.0 + clip) * adv;
+    -surr1.minimum(&surr2).mean(Kind::Float)
+}
+
+/// A PPO agent built by [`Ppo`].
+pub struct PpoAgent {
+    cfg: Ppo,
+    core: Core,
+    opt: nn::Optimizer,
+}
+
+impl PpoAgent {
+    fn new(cfg: Ppo, ctx: &BuildContext) -> Result<Self, PluginError> {
+        check(&cfg)?;
+        let core = Core::new(
+            "ppo",
+            ctx,
+            &cfg.hidden,
+            cfg.activation,
+            Some(cfg.log_std_init),
+        )?;
+        let opt = optimiser(&cfg, &core)?;
+        Ok(PpoAgent { cfg, core, opt })
+    }
+
+    fn log_std(&self) -> &Tensor {
+        self.core.log_std.as_ref().expect("ppo has a log-std")
+    }
+
+    /// sigma = exp(log_std) as plain values.
+    fn sigma(&self) -> Vec<f32> {
+        mecbench_sdk::nn::to_vec(&self.log_std().exp())
+    }
+
+    /// One iteration: a batch of `steps_per_iter` steps, then `epochs` passes of minibatches.
+    fn iterate(&mut self, envs: &mut VecEnv) -> Result<Vec<(String, f64)>, PluginError> {
+        let cfg = &self.cfg;
+        let n = envs.len();
+        let m = self.core.dims.m;
+        let steps = (cfg.steps_per_iter / n).max(1);
+        let sigma = self.sigma();
+        let ro = self.core.collect(envs, steps, &sigma, cfg.gamma);
+        let ev = self.core.evaluate(&ro);
+        let rows = ro.len();
+        let old_logp = tch::no_grad(|| gaussian_log_prob(&ev.actions, &ev.means, self.log_std()));
+
+        let (adv, returns) = if cfg.use_gae {
+            let adv = onpolicy::gae(
+                &ro.rewards,
+                &ev.values,
+                &ro.dones,
+                &ev.last_values,
+                (n, m),
+                cfg.gamma,
+                cfg.gae_lambda,
+            );
+            let ret = adv
+                .iter()
+                .zip(&ev.values)
+                .map(|(a, v)| a + v)
+                .collect::<Vec<_>>();
+            (adv, ret)
+        } else {
+            let ret = onpolicy::discounted_returns(
+                &ro.rewards,
+                &ro.dones,
+                &ev.last_values,
+                n,
+                m,
+                cfg.gamma,
+            );
+            let adv = ret
+                .iter()
+                .zip(&ev.values)
+                .map(|(r, v)| r - v)
+                .collect::<Vec<_>>();
+            (adv, ret)
+        };
+        let mut aw =
+            onpolicy::weighted_advantages(&adv, &self.core.weight, &self.core.norm.ret_scale());
+        onpolicy::standardise(&mut aw);
+        let dev = self.core.device;
+        let aw_t =
+            Tensor::from_slice(&aw.iter().map(|&x| x as f32).collect::<Vec<_>>()).to_device(dev);
+        let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
+        let ret_t = mecbench_sdk::nn::matrix(&ret32, rows, m, dev);
+
+        let mb_size = (rows / cfg.minibatches).max(1);
+        let (mut pl_sum, mut vl_sum, mut count) = (0.0, 0.0, 0usize);
+        for _ in 0..cfg.epochs {
+            for idx in onpolicy::minibatches(rows, mb_size, &mut self.core.rng) {
+                let ix = Tensor::from_slice(&idx).to_device(dev);
+                let obs = ev.obs.index_select(0, &ix);
+                let act = ev.actions.index_select(0, &ix);
+                let logp_old = old_logp.index_select(0, &ix);
+                let adv_mb = aw_t.index_select(0, &ix);
+                let ret_mb = ret_t.index_select(0, &ix);
+                let mean = tch::nn::Module::forward(&self.core.actor, &obs);
+                let log_std = self.log_std();
+                let ratio = (gaussian_log_prob(&act, &mean, log_std) - logp_old).exp();
+                let pl = clipped_surrogate_loss(&ratio, &adv_mb, cfg.clip_param);
+                let vl = self.core.value_loss(&obs, &ret_mb) * 0.5;
+                let mut loss = &pl + &vl * cfg.value_loss_coef;
+                if cfg.entropy_coef > 0.0 {
+                    // Entropy of the diagonal Gaussian: sum(log sigma) + d/2 (1 + ln 2 pi).
+                    loss -= log_std.sum(Kind::Float) * cfg.entropy_coef;
+                }
+                self.opt.zero_grad();
+                loss.backward();
+                self.opt.clip_grad_norm(cfg.max_grad_norm);
+                self.opt.step();
+                pl_sum += pl.double_value(&[]);
+                vl_sum += vl.double_value(&[]);
+                count += 1;
+            }
+        }
+        self.core.iteration += 1;
+        self.core.refresh_cpu()?;
+        let std_mean = {
+            let s = self.sigma();
+            s.iter().map(|&x| x as f64).sum::<f64>() / s.len() as f64
+        };
+        onpolicy::check_losses(vec![
+            ("policy".into(), pl_sum / count as f64),
+            ("value".into(), vl_sum / count as f64),
+            ("std".into(), std_mean),
+        ])
+    }
+}
+
+/// Parameter combinations that cannot work.
+fn check(cfg: &Ppo) -> Result<(), PluginError> {
+    if cfg.num_envs > cfg.steps_per_iter {
+        return Err(invalid("ppo", "num_envs", "exceeds steps_per_iter"));
+    }
+    if cfg.minibatches > cfg.steps_per_iter {
+        return Err(invalid("ppo", "minibatches", "exceeds steps_per_iter"));
+    }
+    Ok(())
+}
+
+fn optimiser(cfg: &Ppo, core: &Core) -> Result<nn::Optimizer, PluginError> {
+    nn::Adam {
+        eps: cfg.eps,
+        ..Default::default()
+    }
+    .build(&core.vs, cfg.lr)
+    .map_err(|e| PluginError::Training(format!("building Adam: {e}")))
+}
+
+impl Agent for PpoAgent {
+    fn train(&mut self, envs: &mut VecEnv, iterations: usize) -> Result<TrainReport, PluginError> {
+        let start = envs.steps();
+        let mut losses = Vec::new();
+        for _ in 0..iterations {
+            losses = self.iterate(envs)?;
+        }
+        Ok(TrainReport {
+            env_steps: envs.steps() - start,
+            episode_returns: envs.take_finished(),
+            losses,
+        })
+    }
+
+    fn act(&mut self, obs: &[f32], deterministic: bool, action: &mut [f32]) {
+        let sigma = if deterministic {
+            Vec::new()
+        } else {
+            self.sigma()
+        };
+        self.core.act(obs, deterministic, &sigma, action);
+    }
+
+    fn child(&self, weight: &[f64], seed: u64) -> Result<Box<dyn Agent>, PluginError> {
+        let core = self.core.child(weight, seed)?;
+        let opt = optimiser(&self.cfg, &core)?;
+        Ok(Box::new(PpoAgent {
+            cfg: self.cfg.clone(),
+            core,
+            opt,
+        }))
+    }
+
+    fn weight(&self) -> &[f64] {
+        &self.core.weight
+    }
+
+    fn num_envs(&self) -> usize {
+        self.cfg.num_envs
+    }
+
+    fn save(&self, dir: &Path) -> Result<(), PluginError> {
+        self.core.save(dir, "ppo", serde_json::Value::Null)
+    }
+
+    fn load(&mut self, dir: &Path) -> Result<(), PluginError> {
+        self.core.load(dir, "ppo").map(|_| ())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::onpolicy::testutil::{bandit, evaluate, pendulum, same_params, scratch};
+    use mecbench_sdk::mo::Pendulum;
+    use mecbench_sdk::EnvFactory;
+
+    fn ctx(factory: &EnvFactory, weight: &[f64], seed: u64) -> BuildContext {
+        let env = factory();
+        BuildContext {
+            obs_dim: env.obs_dim(),
+            act_dim: env.act_dim(),
+            num_objectives: env.num_objectives(),
+            weight: weight.to_vec(),
+            seed,
+            cuda: false,
+        }
+    }
+
+    fn tiny() -> Ppo {
+        Ppo {
+            steps_per_iter: 256,
+            epochs: 2,
+            minibatches: 4,
+            num_envs: 2,
+            hidden: vec![16, 16],
+            ..Ppo::default()
+        }
+    }
+
+    #[test]
+    fn clipped_loss_by_hand() {
+        // eps = 0.2; (ratio, A) -> min(rho A, clip(rho) A):
+        // (0.5, 1) -> min(0.5, 0.8) = 0.5      (1.0, -1) -> -1
+        // (1.5, 1) -> min(1.5, 1.2) = 1.2      (1.5, -1) -> min(-1.5, -1.2) = -1.5
+        // (0.5, -1) -> min(-0.5, -0.8) = -0.8
+        // mean = (0.5 - 1 + 1.2 - 1.5 - 0.8) / 5 = -0.32, loss = 0.32.
+        let ratio = Tensor::from_slice(&[0.5f32, 1.0, 1.5, 1.5, 0.5]);
+        let adv = Tensor::from_slice(&[1.0f32, -1.0, 1.0, -1.0, -1.0]);
+        let l = clipped_surrogate_loss(&ratio, &adv, 0.2).double_value(&[]);
+        assert!((l - 0.32).abs() < 1e-6, "{l}");
+        // Gradient only where the unclipped term is the minimum: d/d rho of -rho A / 5 at
+        // entries 0, 1, 3 (-0.2, 0.2, 0.2), none at entries 2 and 4 (clipped).
+        let r = ratio.set_requires_grad(true);
+        clipped_surrogate_loss(&r, &adv, 0.2).backward();
+        let g = mecbench_sdk::nn::to_vec(&r.grad());
+        let expect = [-0.2f32, 0.2, 0.0, 0.2, 0.0];
+        for (a, b) in g.iter().zip(&expect) {
+            assert!((a - b).abs() < 1e-6, "{g:?}");
+        }
+    }
+
+    #[test]
+    fn config_defaults_and_validation() {
+        let l: Box<dyn Learner> = serde_yaml::from_str("kind: ppo").unwrap();
+        assert_eq!(l.label(), "ppo");
+        assert!(serde_yaml::from_str::<Box<dyn Learner>>("kind: ppo\nlr: -1").is_err());
+        assert!(serde_yaml::from_str::<Box<dyn Learner>>("kind: ppo\nhidden: []").is_err());
+        assert!(serde_yaml::from_str::<Box<dyn Learner>>("kind: ppo\nepochs: 0").is_err());
+        assert!(serde_yaml::from_str::<Box<dyn Learner>>("kind: ppo\nclip: 0.1").is_err());
+        let p: Ppo = serde_yaml::from_str("gamma: 0.9").unwrap();
+        assert_eq!(p.gamma, 0.9);
+        assert_eq!(p.steps_per_iter, 2048);
+        let bad = Ppo {
+            minibatches: 4096,
+            ..Ppo::default()
+        };
+        let c = ctx(&pendulum(), &[1.0], 1);
+        assert!(matches!(
+            bad.build(&c),
+            Err(PluginError::InvalidParam { .. })
+        ));
+        let wrong = BuildContext {
+            weight: vec![0.5, 0.5],
+            ..c
+        };
+        assert!(matches!(
+            Ppo::default().build(&wrong),
+            Err(PluginError::InvalidParam { .. })
+        ));
+    }
+
+    fn agent(cfg: &Ppo, factory: &EnvFactory, weight: &[f64], seed: u64) -> PpoAgent {
+        PpoAgent::new(cfg.clone(), &ctx(factory, weight, seed)).unwrap()
+    }
+
+    fn trained(seed: u64) -> PpoAgent {
+        let f = pendulum();
+        let mut a = agent(&tiny(), &f, &[1.0], seed);
+        let mut envs = VecEnv::new(&f, 2, 5);
+        let rep = a.train(&mut envs, 2).unwrap();
+        assert_eq!(rep.env_steps, 512);
+        assert_eq!(rep.episode_returns.len(), 2);
+        assert!(rep.losses.iter().all(|(_, v)| v.is_finite()));
+        a
+    }
+
+    #[test]
+    fn training_is_deterministic() {
+        tch::set_num_threads(1);
+        let a = trained(7);
+        let b = trained(7);
+        let c = trained(8);
+        assert!(same_params(&a.core.vs, &b.core.vs));
+        assert!(!same_params(&a.core.vs, &c.core.vs));
+        assert_eq!(a.core.norm, b.core.norm);
+    }
+
+    #[test]
+    fn training_is_deterministic_across_threads() {
+        tch::set_num_threads(1);
+        let h1 = std::thread::spawn(|| trained(11));
+        let h2 = std::thread::spawn(|| trained(11));
+        let (a, b) = (h1.join().unwrap(), h2.join().unwrap());
+        assert!(same_params(&a.core.vs, &b.core.vs));
+    }
+
+    #[test]
+    fn save_load_and_child() {
+        tch::set_num_threads(1);
+        let mut a = trained(3);
+        let dir = scratch("ppo-save");
+        a.save(&dir).unwrap();
+        let f = pendulum();
+        let mut b = agent(&tiny(), &f, &[1.0], 99);
+        b.load(&dir).unwrap();
+        assert!(same_params(&a.core.vs, &b.core.vs));
+        let mut env = Pendulum::new(false);
+        let mut obs = [0f32; 3];
+        mecbench_sdk::MoEnv::reset(&mut env, 4, &mut obs);
+        let (mut x, mut y) = ([0f32; 1], [0f32; 1]);
+        for k in 0..20 {
+            let o = [obs[0], obs[1], obs[2] + k as f32 * 0.3];
+            a.act(&o, true, &mut x);
+            b.act(&o, true, &mut y);
+            assert_eq!(x, y);
+        }
+        // A save from another learner is refused.
+        let tdl_dir = scratch("ppo-load-wrong");
+        a.core
+            .save(&tdl_dir, "tdl", serde_json::Value::Null)
+            .unwrap();
+        assert!(b.load(&tdl_dir).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+        let _ = std::fs::remove_dir_all(&tdl_dir);
+
+        let child = a.child(&[1.0], 42).unwrap();
+        assert_eq!(child.weight(), &[1.0]);
+        assert_eq!(child.num_envs(), 2);
+        // Parameters and normalisers are inherited exactly: same deterministic actions.
+        let mut child = child;
+        a.act(&obs, true, &mut x);
+        child.act(&obs, true, &mut y);
+        assert_eq!(x, y);
+        let fb = bandit();
+        let two = agent(&tiny(), &fb, &[0.5, 0.5], 1);
+        let c2 = two.child(&[0.2, 0.8], 5).unwrap();
+        assert_eq!(c2.weight(), &[0.2, 0.8]);
+        assert!(two.child(&[1.0], 5).is_err());
+    }
+
+    #[test]
+    fn child_copies_parameters() {
+        let f = bandit();
+        let a = agent(&tiny(), &f, &[0.5, 0.5], 1);
+        let c = a.core.child(&[0.1, 0.9], 2).unwrap();
+        assert!(same_params(&a.core.vs, &c.vs));
+        assert_eq!(c.weight, vec![0.1, 0.9]);
+        assert_eq!(c.norm, a.core.norm);
+    }
+
+    #[test]
+    fn learns_the_weighted_bandit_optimum() {
+        // Objectives -(a - 0.9)^2 and -(a + 0.5)^2 with w = (0.75, 0.25): the optimum of
+        // w . r is a* = 0.75 * 0.9 - 0.25 * 0.5 = 0.55. The untrained mean is about 0.
+        tch::set_num_threads(1);
+        let f = bandit();
+        let cfg = Ppo {
+            steps_per_iter: 256,
+            epochs: 4,
+            minibatches: 4,
+            num_envs: 4,
+            lr: 3e-3,
+            hidden: vec![16],
+            ..Ppo::default()
+        };
+        let mut a = agent(&cfg, &f, &[0.75, 0.25], 1);
+        let mut act = [0f32];
+        a.act(&[1.0], true, &mut act);
+        assert!(act[0].abs() < 0.1, "{act:?}");
+        let mut envs = VecEnv::new(&f, 4, 1);
+        a.train(&mut envs, 30).unwrap();
+        a.act(&[1.0], true, &mut act);
+        assert!(
+            (act[0] - 0.55).abs() < 0.08,
+            "mean action {} (optimum 0.55)",
+            act[0]
+        );
+        // The best weighted return is -(0.75 * 0.35^2 + 0.25 * 1.05^2) = -0.3675, and an action
+        // off the optimum by d loses exactly d^2.
+        let r = evaluate(&mut a, &f, 1);
+        let d = f64::from(act[0]) - 0.55;
+        assert!(
+            (0.75 * r[0] + 0.25 * r[1] - (-0.3675 - d * d)).abs() < 1e-6,
+            "{r:?}"
+        );
+    }
+
+    /// The real check (docs/algorithms.md: "validate every learner on Pendulum"):
+    /// `cargo test --release -p mecbench-learners -- --ignored --nocapture ppo_pendulum`.
+    /// Set `PENDULUM_STEPS` to change the budget (300,000 by default).
+    #[test]
+    #[ignore]
+    fn ppo_pendulum_validation() {
+        tch::set_num_threads(1);
+        let budget: u64 = std::env::var("PENDULUM_STEPS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(300_000);
+        let f = pendulum();
+        // `PENDULUM_CFG` (YAML, e.g. "gamma: 0.9") overrides the defaults.
+        let cfg: Ppo = match std::env::var("PENDULUM_CFG") {
+            Ok(y) => serde_yaml::from_str(&y).expect("PENDULUM_CFG"),
+            Err(_) => Ppo::default(),
+        };
+        println!("ppo pendulum config: {cfg:?}");
+        let mut a = agent(&cfg, &f, &[1.0], 1);
+        let mut envs = VecEnv::new(&f, cfg.num_envs, 1);
+        let t0 = std::time::Instant::now();
+        let mut it = 0;
+        let mut last = evaluate(&mut a, &f, 10)[0];
+        println!("ppo pendulum: iter 0 steps 0 eval {last:.1}");
+        while envs.steps() < budget {
+            let rep = a.train(&mut envs, 1).unwrap();
+            it += 1;
+            if it % 20 == 0 || envs.steps() >= budget {
+                last = evaluate(&mut a, &f, 10)[0];
+                let tr: f64 = rep.episode_returns.iter().map(|r| r[0]).sum::<f64>()
+                    / rep.episode_returns.len().max(1) as f64;
+                println!(
+                    "ppo pendulum: iter {it} steps {} eval {last:.1} train {tr:.1} losses {:?} ({:.1} s)",
+                    envs.steps(),
+                    rep.losses,
+                    t0.elapsed().as_secs_f64()
+                );
+            }
+        }
+        println!(
+            "ppo pendulum final: {last:.1} after {} steps, {:.1} s",
+            envs.steps(),
+            t0.elapsed().as_secs_f64()
+        );
+        assert!(last > -700.0, "ppo reached only {last:.1} on Pendulum");
+    }
+}

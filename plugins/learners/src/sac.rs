@@ -1,1 +1,636 @@
-//! (being written)
+//! `sac`: multi-objective soft actor-critic (Haarnoja et al. 2018, with automatic entropy
+//! tuning) with twin vector critics Q(s, a) in R^m; the actor maximises
+//! min(w . Q1, w . Q2) - alpha log pi.
+
+use crate::offpolicy::{
+    self, bellman_target, critic_loss, finite_opt, hidden_sizes, twin_min, weighted, Batch, Core,
+    OffPolicy, Settings, TwinCritic,
+};
+use mecbench_sdk::nn::{
+    gaussian_log_prob, normal_tensor, seeded_init, soft_update, Activation, Mlp,
+};
+use mecbench_sdk::{
+    validate, Agent, BuildContext, Learner, LearnerInstance, PluginError, TrainReport, VecEnv,
+};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use tch::nn::{self, Module, OptimizerConfig};
+use tch::{Kind, Tensor};
+
+/// Multi-objective SAC. Defaults: docs/algorithms.md (replay 1e5) and stable-baselines3's SAC
+/// (lr 3e-4, batch 256, gamma 0.99, tau 0.005, 256-256 ReLU, entropy coefficient "auto" from
+/// 1.0 with target entropy -act_dim), with 1,000 random warm-up steps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sac {
+    /// Adam step size of actor, critics and entropy coefficient.
+    #[serde(deserialize_with = "validate::positive")]
+    pub learning_rate: f64,
+    /// Replay buffer capacity (transitions).
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub buffer_size: usize,
+    /// Environment steps of uniform random actions before the first update.
+    pub learning_starts: usize,
+    /// Minibatch size of each gradient update.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub batch_size: usize,
+    /// Soft target update coefficient.
+    #[serde(deserialize_with = "validate::unit_open")]
+    pub tau: f64,
+    /// Discount factor.
+    #[serde(deserialize_with = "validate::probability")]
+    pub gamma: f64,
+    /// Hidden layer sizes of actor and critics.
+    #[serde(deserialize_with = "hidden_sizes")]
+    pub hidden: Vec<usize>,
+    /// Hidden activation.
+    pub activation: Activation,
+    /// Environment steps per iteration (one gradient update each after `learning_starts`).
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub steps_per_iter: usize,
+    /// Environment copies stepped together.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub num_envs: usize,
+    /// Initial entropy coefficient alpha (tuned automatically from there).
+    #[serde(deserialize_with = "validate::positive")]
+    pub ent_coef_init: f64,
+    /// Target entropy of the automatic tuning; -act_dim when absent.
+    #[serde(deserialize_with = "finite_opt")]
+    pub target_entropy: Option<f64>,
+    /// A child task starts with a copy of its parent's replay buffer (the rewards are stored
+    /// as vectors, so they hold under any weight); else with an empty one.
+    pub inherit_replay: bool,
+}
+
+impl Default for Sac {
+    fn default() -> Self {
+        Sac {
+            learning_rate: 3e-4,
+            buffer_size: 100_000,
+            learning_starts: 1000,
+            batch_size: 256,
+            tau: 0.005,
+            gamma: 0.99,
+            hidden: vec![256, 256],
+            activation: Activation::Relu,
+            steps_per_iter: 1000,
+            num_envs: 1,
+            ent_coef_init: 1.0,
+            target_entropy: None,
+            inherit_replay: true,
+        }
+    }
+}
+
+impl Sac {
+    fn settings(&self) -> Settings {
+        Settings {
+            buffer_size: self.buffer_size,
+            learning_starts: self.learning_starts,
+            batch_size: self.batch_size,
+            gamma: self.gamma,
+            tau: self.tau,
+            learning_rate: self.learning_rate,
+            hidden: self.hidden.clone(),
+            activation: self.activation,
+            steps_per_iter: self.steps_per_iter,
+            num_envs: self.num_envs,
+            inherit_replay: self.inherit_replay,
+        }
+    }
+}
+
+mecbench_sdk::register_plugin! {
+    kind: Learner,
+    name: "sac",
+    config: Sac,
+    summary: "multi-objective SAC: twin vector critics, squashed Gaussian actor, entropy tuning",
+    params: [
+        "learning_rate" => "Adam step size (actor, critics, entropy coefficient)",
+        "buffer_size" => "replay buffer capacity (transitions)",
+        "learning_starts" => "env steps of uniform random actions before the first update",
+        "batch_size" => "minibatch size per gradient update",
+        "tau" => "soft target update coefficient",
+        "gamma" => "discount factor",
+        "hidden" => "hidden layer sizes of actor and critics",
+        "activation" => "hidden activation: relu or tanh",
+        "steps_per_iter" => "env steps per iteration (one update each)",
+        "num_envs" => "environment copies stepped together",
+        "ent_coef_init" => "initial entropy coefficient alpha",
+        "target_entropy" => "entropy target of the alpha tuning (-act_dim if absent)",
+        "inherit_replay" => "a child task copies its parent's replay buffer",
+    ],
+}
+
+#[typetag::serde(name = "sac")]
+impl Learner for Sac {
+    fn build(&self, ctx: &BuildContext) -> Result<LearnerInstance, PluginError> {
+        Ok(LearnerInstance::Agent(Box::new(SacAgent::new(self, ctx)?)))
+    }
+}
+
+/// Splits the actor's output `[B, 2 act_dim]` into the mean and the clamped log-std.
+fn split(out: &Tensor, act_dim: usize) -> (Tensor, Tensor) {
+    let ad = act_dim as i64;
+    (
+        out.narrow(1, 0, ad),
+        out.narrow(1, ad, ad).clamp(-20.0, 2.0),
+    )
+}
+
+/// Log-density of a = tanh(u) with u ~ N(mu, sigma): log N(u) - sum log(1 - tanh(u)^2), the
+/// correction written stably as log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2 u)).
+pub(crate) fn squashed_log_prob(u: &Tensor, mean: &Tensor, log_std: &Tensor) -> Tensor {
+    let corr = (u.neg() - (u * -2.0).softplus() + std::f64::consts::LN_2) * 2.0;
+    gaussian_log_prob(u, mean, log_std) - corr.sum_dim_intlist(-1, false, Kind::Float)
+}
+
+/// A reparameterised sample tanh(mu + sigma eps) and its log-density.
+fn squashed_sample(mean: &Tensor, log_std: &Tensor, eps: &Tensor) -> (Tensor, Tensor) {
+    let u = mean + log_std.exp() * eps;
+    let logp = squashed_log_prob(&u, mean, log_std);
+    (u.tanh(), logp)
+}
+
+/// The agent [`Sac`] builds.
+pub struct SacAgent {
+    cfg: Sac,
+    core: Core,
+    target_entropy: f64,
+    actor_vs: nn::VarStore,
+    actor: Mlp,
+    critic_vs: nn::VarStore,
+    critic: TwinCritic,
+    target_vs: nn::VarStore,
+    target: TwinCritic,
+    alpha_vs: nn::VarStore,
+    log_alpha: Tensor,
+    actor_opt: nn::Optimizer,
+    critic_opt: nn::Optimizer,
+    alpha_opt: nn::Optimizer,
+}
+
+impl SacAgent {
+    /// The networks and optimisers (parameters not yet initialised).
+    fn assemble(cfg: &Sac, core: Core) -> Result<SacAgent, PluginError> {
+        let (od, ad, m) = (core.obs_dim, core.act_dim, core.m);
+        let s = &core.s;
+        let actor_vs = nn::VarStore::new(core.device);
+        let actor = Mlp::new(
+            &(actor_vs.root() / "pi"),
+            od,
+            &s.hidden,
+            2 * ad,
+            s.activation,
+        );
+        let critic_vs = nn::VarStore::new(core.device);
+        let critic = TwinCritic::new(&critic_vs.root(), (od, ad, m), s);
+        let target_vs = nn::VarStore::new(core.device);
+        let target = TwinCritic::new(&target_vs.root(), (od, ad, m), s);
+        let alpha_vs = nn::VarStore::new(core.device);
+        let log_alpha =
+            alpha_vs
+                .root()
+                .var("log_alpha", &[1], nn::Init::Const(cfg.ent_coef_init.ln()));
+        let opt = |vs: &nn::VarStore| {
+            nn::Adam::default()
+                .build(vs, s.learning_rate)
+                .map_err(|e| PluginError::Training(format!("sac: optimiser: {e}")))
+        };
+        Ok(SacAgent {
+            actor_opt: opt(&actor_vs)?,
+            critic_opt: opt(&critic_vs)?,
+            alpha_opt: opt(&alpha_vs)?,
+            target_entropy: cfg.target_entropy.unwrap_or(-(ad as f64)),
+            cfg: cfg.clone(),
+            actor_vs,
+            actor,
+            critic_vs,
+            critic,
+            target_vs,
+            target,
+            alpha_vs,
+            log_alpha,
+            core,
+        })
+    }
+
+    /// A fresh agent: parameters drawn from the agent's RNG (actor, then critics), targets
+    /// copied from the critics.
+    pub fn new(cfg: &Sac, ctx: &BuildContext) -> Result<SacAgent, PluginError> {
+        let core = Core::new("sac", cfg.settings(), ctx)?;
+        let mut a = SacAgent::assemble(cfg, core)?;
+        seeded_init(&a.actor_vs, &mut a.core.rng, &[], 1.0);
+        seeded_init(&a.critic_vs, &mut a.core.rng, &[], 1.0);
+        a.target_vs
+            .copy(&a.critic_vs)
+            .map_err(|e| PluginError::Training(format!("sac: target copy: {e}")))?;
+        Ok(a)
+    }
+
+    /// A child: copies of all parameters (actor, critics, targets, alpha), fresh Adam states,
+    /// the new weight and RNG stream, the parent's counters and (with `inherit_replay`) buffer.
+    pub fn child_agent(&self, weight: &[f64], seed: u64) -> Result<SacAgent, PluginError> {
+        let core = self.core.child("sac", weight, seed)?;
+        let mut a = SacAgent::assemble(&self.cfg, core)?;
+        let err = |e: tch::TchError| PluginError::Training(format!("sac: child copy: {e}"));
+        a.actor_vs.copy(&self.actor_vs).map_err(err)?;
+        a.critic_vs.copy(&self.critic_vs).map_err(err)?;
+        a.target_vs.copy(&self.target_vs).map_err(err)?;
+        a.alpha_vs.copy(&self.alpha_vs).map_err(err)?;
+        Ok(a)
+    }
+
+    /// The parameter stores, in a fixed order (tests compare them).
+    #[cfg(test)]
+    fn stores(&self) -> Vec<&nn::VarStore> {
+        vec![
+            &self.actor_vs,
+            &self.critic_vs,
+            &self.target_vs,
+            &self.alpha_vs,
+        ]
+    }
+
+    fn dist(&self, obs: &Tensor) -> (Tensor, Tensor) {
+        split(&self.actor.forward(obs), self.core.act_dim)
+    }
+}
+
+impl OffPolicy for SacAgent {
+    const NAME: &'static str = "sac";
+
+    fn core(&mut self) -> &mut Core {
+        &mut self.core
+    }
+
+    fn explore(&mut self, obs: &Tensor) -> Tensor {
+        let n = obs.size()[0] as usize;
+        let eps = normal_tensor(&mut self.core.rng, n, self.core.act_dim, self.core.device);
+        let (mu, ls) = self.dist(obs);
+        squashed_sample(&mu, &ls, &eps).0
+    }
+
+    fn update(&mut self, b: &Batch) -> Vec<(&'static str, f64)> {
+        let (ad, dev) = (self.core.act_dim, self.core.device);
+        let eps = normal_tensor(&mut self.core.rng, b.len, ad, dev);
+        let eps_next = normal_tensor(&mut self.core.rng, b.len, ad, dev);
+
+        // Actions of the current policy (kept for the actor loss, as SB3 does).
+        let (mu, ls) = self.dist(&b.obs);
+        let (a_pi, logp_pi) = squashed_sample(&mu, &ls, &eps);
+
+        // Entropy coefficient: alpha used below is the value before this step.
+        let alpha = self.log_alpha.detach().exp();
+        let alpha_loss =
+            -(&self.log_alpha * (logp_pi.detach() + self.target_entropy)).mean(Kind::Float);
+        self.alpha_opt.zero_grad();
+        alpha_loss.backward();
+        self.alpha_opt.step();
+
+        // Critics: per-objective soft Bellman target with the weighted twin minimum; the
+        // entropy bonus is added to every component (w sums to 1, so w . y gets it once).
+        let y = tch::no_grad(|| {
+            let (mu2, ls2) = self.dist(&b.next_obs);
+            let (a2, logp2) = squashed_sample(&mu2, &ls2, &eps_next);
+            let (t1, t2) = self.target.forward(&b.next_obs, &a2);
+            let next_q = twin_min(&t1, &t2, &self.core.w) - (&alpha * logp2).unsqueeze(1);
+            bellman_target(&b.rew, &b.done, &next_q, self.core.s.gamma)
+        });
+        let (q1, q2) = self.critic.forward(&b.obs, &b.act);
+        let c_loss = critic_loss(&q1, &q2, &y);
+        self.critic_opt.zero_grad();
+        c_loss.backward();
+        self.critic_opt.step();
+
+        // Actor: maximise min(w . Q1, w . Q2) - alpha log pi; the critics are frozen so the
+        // backward pass computes no critic parameter gradients.
+        self.critic_vs.freeze();
+        let (p1, p2) = self.critic.forward(&b.obs, &a_pi);
+        let q_pi = weighted(&p1, &self.core.w).minimum(&weighted(&p2, &self.core.w));
+        let a_loss = (&alpha * &logp_pi - q_pi).mean(Kind::Float);
+        self.actor_opt.zero_grad();
+        a_loss.backward();
+        self.actor_opt.step();
+        self.critic_vs.unfreeze();
+
+        soft_update(&mut self.target_vs, &self.critic_vs, self.core.s.tau);
+        vec![
+            ("critic", c_loss.double_value(&[])),
+            ("actor", a_loss.double_value(&[])),
+            ("ent_coef_loss", alpha_loss.double_value(&[])),
+            ("ent_coef", alpha.double_value(&[0])),
+        ]
+    }
+}
+
+impl Agent for SacAgent {
+    fn train(&mut self, envs: &mut VecEnv, iterations: usize) -> Result<TrainReport, PluginError> {
+        offpolicy::train(self, envs, iterations)
+    }
+
+    fn act(&mut self, obs: &[f32], deterministic: bool, action: &mut [f32]) {
+        let (od, ad, dev) = (self.core.obs_dim, self.core.act_dim, self.core.device);
+        let x = mecbench_sdk::nn::matrix(&obs[..od], 1, od, dev);
+        let a = tch::no_grad(|| {
+            if deterministic {
+                self.dist(&x).0.tanh()
+            } else {
+                self.explore(&x)
+            }
+        });
+        action[..ad].copy_from_slice(&mecbench_sdk::nn::to_vec(&a));
+    }
+
+    fn child(&self, weight: &[f64], seed: u64) -> Result<Box<dyn Agent>, PluginError> {
+        Ok(Box::new(self.child_agent(weight, seed)?))
+    }
+
+    fn weight(&self) -> &[f64] {
+        &self.core.weight
+    }
+
+    fn num_envs(&self) -> usize {
+        self.core.s.num_envs
+    }
+
+    /// Parameters (`actor.ot`, `critic.ot`, `critic_target.ot`, `log_alpha.ot`) and
+    /// `state.json` (weight, counters). Not saved: the replay buffer, Adam states, the RNG.
+    fn save(&self, dir: &Path) -> Result<(), PluginError> {
+        self.core.save(
+            "sac",
+            dir,
+            &[
+                ("actor", &self.actor_vs),
+                ("critic", &self.critic_vs),
+                ("critic_target", &self.target_vs),
+                ("log_alpha", &self.alpha_vs),
+            ],
+            serde_json::json!({ "target_entropy": self.target_entropy }),
+        )
+    }
+
+    fn load(&mut self, dir: &Path) -> Result<(), PluginError> {
+        let extra = self.core.load(
+            "sac",
+            dir,
+            &mut [
+                ("actor", &mut self.actor_vs),
+                ("critic", &mut self.critic_vs),
+                ("critic_target", &mut self.target_vs),
+                ("log_alpha", &mut self.alpha_vs),
+            ],
+        )?;
+        if let Some(te) = extra.get("target_entropy").and_then(|v| v.as_f64()) {
+            self.target_entropy = te;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::offpolicy::stores_equal;
+    use crate::offpolicy::testutil::{bandit_envs, pendulum_envs, pendulum_validation};
+
+    fn small() -> Sac {
+        Sac {
+            learning_starts: 64,
+            steps_per_iter: 200,
+            batch_size: 32,
+            hidden: vec![32, 32],
+            ..Sac::default()
+        }
+    }
+
+    fn pendulum_ctx(seed: u64) -> BuildContext {
+        BuildContext {
+            obs_dim: 3,
+            act_dim: 1,
+            num_objectives: 1,
+            weight: vec![1.0],
+            seed,
+            cuda: false,
+        }
+    }
+
+    fn trained(seed: u64) -> SacAgent {
+        let mut a = SacAgent::new(&small(), &pendulum_ctx(seed)).unwrap();
+        let mut envs = pendulum_envs(1, 3);
+        let rep = a.train(&mut envs, 1).unwrap();
+        assert_eq!(rep.env_steps, 200);
+        assert_eq!(a.core.updates, 200 - 64 + 1);
+        a
+    }
+
+    #[test]
+    fn time_limit_ends_keep_the_bootstrap_and_the_final_observation() {
+        // A clock that shows t and ends after 3 steps, by truncation (not shown) or as a
+        // terminal: the third transition stores next obs 3 (the final one, not the reset's 0),
+        // done 0 when truncated and 1 when terminal.
+        use crate::onpolicy::testutil::clock;
+        for truncates in [true, false] {
+            let cfg = Sac {
+                learning_starts: 1000,
+                steps_per_iter: 3,
+                hidden: vec![8],
+                ..Sac::default()
+            };
+            let ctx = BuildContext {
+                obs_dim: 1,
+                act_dim: 1,
+                num_objectives: 2,
+                weight: vec![0.5, 0.5],
+                seed: 1,
+                cuda: false,
+            };
+            let mut a = SacAgent::new(&cfg, &ctx).unwrap();
+            let mut envs = VecEnv::new(&clock(3, truncates), 1, 1);
+            a.train(&mut envs, 1).unwrap();
+            let b = a.core.buffer.gather(&[0, 1, 2], tch::Device::Cpu);
+            assert_eq!(mecbench_sdk::nn::to_vec(&b.obs), vec![0.0, 1.0, 2.0]);
+            assert_eq!(mecbench_sdk::nn::to_vec(&b.next_obs), vec![1.0, 2.0, 3.0]);
+            let done = if truncates { 0.0 } else { 1.0 };
+            assert_eq!(mecbench_sdk::nn::to_vec(&b.done), vec![0.0, 0.0, done]);
+            assert_eq!(envs.obs(), &[0.0]);
+        }
+    }
+
+    #[test]
+    fn config_defaults_and_validation() {
+        let l: Box<dyn Learner> = serde_yaml::from_str("kind: sac").unwrap();
+        assert_eq!(l.label(), "sac");
+        let s: Sac = serde_yaml::from_str("batch_size: 64\nhidden: [64, 64]").unwrap();
+        assert_eq!((s.batch_size, s.buffer_size, s.gamma), (64, 100_000, 0.99));
+        assert!(serde_yaml::from_str::<Sac>("tau: 0").is_err());
+        assert!(serde_yaml::from_str::<Sac>("hidden: []").is_err());
+        assert!(serde_yaml::from_str::<Sac>("lr: 0.1").is_err());
+        assert!(serde_yaml::from_str::<Sac>("target_entropy: .nan").is_err());
+        let bad = Sac {
+            batch_size: 10,
+            buffer_size: 5,
+            ..Sac::default()
+        };
+        assert!(matches!(
+            bad.build(&pendulum_ctx(1)),
+            Err(PluginError::InvalidParam { .. })
+        ));
+        let mut ctx = pendulum_ctx(1);
+        ctx.weight = vec![0.5, 0.5];
+        assert!(Sac::default().build(&ctx).is_err());
+        assert!(matches!(
+            Sac::default().build(&pendulum_ctx(1)),
+            Ok(LearnerInstance::Agent(_))
+        ));
+    }
+
+    #[test]
+    fn tanh_corrected_log_prob_by_hand() {
+        // mu = 0, log sigma = 0, u = 0.5: log N = -0.125 - 0.5 ln(2 pi);
+        // log(1 - tanh(0.5)^2) = -2 ln cosh(0.5).
+        let u = Tensor::from_slice(&[0.5f32]).view([1, 1]);
+        let zero = Tensor::zeros([1, 1], (Kind::Float, tch::Device::Cpu));
+        let lp = squashed_log_prob(&u, &zero, &zero).double_value(&[0]);
+        let expect = -0.125 - 0.5 * (2.0 * std::f64::consts::PI).ln() + 2.0 * 0.5f64.cosh().ln();
+        assert!((lp - expect).abs() < 1e-5, "{lp} vs {expect}");
+        // Two dimensions, mu = (0.1, -0.3), log sigma = (ln 2, ln 0.5), u = (1.5, -2):
+        // sum of the per-dimension Gaussian terms minus sum of log(1 - tanh^2).
+        let u = Tensor::from_slice(&[1.5f32, -2.0]).view([1, 2]);
+        let mu = Tensor::from_slice(&[0.1f32, -0.3]).view([1, 2]);
+        let ls = Tensor::from_slice(&[2f32.ln(), 0.5f32.ln()]).view([1, 2]);
+        let lp = squashed_log_prob(&u, &mu, &ls).double_value(&[0]);
+        let term = |u: f64, m: f64, s: f64| {
+            -0.5 * ((u - m) / s).powi(2)
+                - s.ln()
+                - 0.5 * (2.0 * std::f64::consts::PI).ln()
+                - (1.0 - u.tanh().powi(2)).ln()
+        };
+        let expect = term(1.5, 0.1, 2.0) + term(-2.0, -0.3, 0.5);
+        assert!((lp - expect).abs() < 1e-4, "{lp} vs {expect}");
+    }
+
+    #[test]
+    fn log_std_is_clamped() {
+        let out = Tensor::from_slice(&[0.0f32, 50.0, 0.0, -50.0]).view([2, 2]);
+        let (_, ls) = split(&out, 1);
+        assert_eq!(mecbench_sdk::nn::to_vec(&ls), vec![2.0, -20.0]);
+    }
+
+    #[test]
+    fn training_is_deterministic() {
+        tch::set_num_threads(1);
+        let a = trained(5);
+        let b = trained(5);
+        let c = trained(6);
+        assert!(stores_equal(&a.stores(), &b.stores()));
+        assert!(!stores_equal(&a.stores(), &c.stores()));
+        // The same on two threads at once.
+        let h: Vec<_> = (0..2).map(|_| std::thread::spawn(|| trained(5))).collect();
+        let r: Vec<SacAgent> = h.into_iter().map(|h| h.join().unwrap()).collect();
+        assert!(stores_equal(&a.stores(), &r[0].stores()));
+        assert!(stores_equal(&a.stores(), &r[1].stores()));
+    }
+
+    #[test]
+    fn learns_a_two_objective_bandit() {
+        tch::set_num_threads(1);
+        let cfg = Sac {
+            learning_starts: 64,
+            batch_size: 64,
+            hidden: vec![32, 32],
+            learning_rate: 3e-3,
+            steps_per_iter: 1500,
+            ..Sac::default()
+        };
+        let ctx = BuildContext {
+            obs_dim: 1,
+            act_dim: 1,
+            num_objectives: 2,
+            weight: vec![0.5, 0.5],
+            seed: 1,
+            cuda: false,
+        };
+        let mut a = SacAgent::new(&cfg, &ctx).unwrap();
+        let rep = a.train(&mut bandit_envs(), 1).unwrap();
+        assert_eq!(rep.episode_returns.len(), 1500);
+        let mut act = [0f32];
+        a.act(&[1.0], true, &mut act);
+        assert!(
+            (act[0] - 0.5).abs() < 0.1,
+            "deterministic action {} (want 0.5), {rep:?}",
+            act[0]
+        );
+    }
+
+    #[test]
+    fn save_load_round_trip() {
+        tch::set_num_threads(1);
+        let a = trained(7);
+        let dir = std::env::temp_dir().join(format!("mecbench-sac-{}", std::process::id()));
+        a.save(&dir).unwrap();
+        let mut b = SacAgent::new(&small(), &pendulum_ctx(99)).unwrap();
+        b.load(&dir).unwrap();
+        assert!(stores_equal(&a.stores(), &b.stores()));
+        let mut a = a;
+        for k in 0..5 {
+            let obs = [(k as f32).cos(), (k as f32).sin(), k as f32 - 2.0];
+            let (mut x, mut y) = ([0f32], [0f32]);
+            a.act(&obs, true, &mut x);
+            b.act(&obs, true, &mut y);
+            assert_eq!(x, y);
+        }
+        assert_eq!(b.core.steps, 200);
+        std::fs::remove_dir_all(&dir).ok();
+        // A directory without a saved agent is an error.
+        let mut c = SacAgent::new(&small(), &pendulum_ctx(1)).unwrap();
+        assert!(c
+            .load(&std::env::temp_dir().join("mecbench-sac-missing"))
+            .is_err());
+    }
+
+    #[test]
+    fn child_inherits_parameters_and_takes_the_new_weight() {
+        tch::set_num_threads(1);
+        let cfg = Sac {
+            hidden: vec![16],
+            learning_starts: 10,
+            batch_size: 8,
+            steps_per_iter: 30,
+            ..Sac::default()
+        };
+        let ctx = BuildContext {
+            obs_dim: 1,
+            act_dim: 1,
+            num_objectives: 2,
+            weight: vec![1.0, 0.0],
+            seed: 3,
+            cuda: false,
+        };
+        let mut p = SacAgent::new(&cfg, &ctx).unwrap();
+        p.train(&mut bandit_envs(), 1).unwrap();
+        let mut c = p.child_agent(&[0.3, 0.7], 11).unwrap();
+        assert!(stores_equal(&p.stores(), &c.stores()));
+        assert_eq!(c.weight(), &[0.3, 0.7]);
+        assert_eq!(mecbench_sdk::nn::to_vec(&c.core.w), vec![0.3, 0.7]);
+        assert_eq!(c.core.buffer.len(), p.core.buffer.len());
+        let (mut x, mut y) = ([0f32], [0f32]);
+        p.act(&[1.0], true, &mut x);
+        c.act(&[1.0], true, &mut y);
+        assert_eq!(x, y);
+        assert!(p.child(&[0.5], 1).is_err());
+        // Training the child leaves the parent alone.
+        c.train(&mut bandit_envs(), 1).unwrap();
+        assert!(!stores_equal(&p.stores(), &c.stores()));
+    }
+
+    /// The real check: SAC on Pendulum, 20,000 steps, deterministic return every 2,000.
+    /// Run: `cargo test --release -p mecbench-learners sac_pendulum -- --ignored --nocapture`
+    #[test]
+    #[ignore]
+    fn sac_pendulum_validation() {
+        let mut a = SacAgent::new(&Sac::default(), &pendulum_ctx(1)).unwrap();
+        let last = pendulum_validation("sac", &mut a);
+        assert!(last >= -300.0, "final deterministic return {last}");
+    }
+}

@@ -1,1 +1,595 @@
-//! (being written)
+//! `td3`: multi-objective TD3 (Fujimoto et al. 2018) with twin vector critics Q(s, a) in R^m:
+//! target policy smoothing, clipped double-Q on the weighted value, delayed actor and target
+//! updates; the actor maximises w . Q1.
+
+use crate::offpolicy::{
+    self, bellman_target, critic_loss, hidden_sizes, twin_min, weighted, Batch, Core, OffPolicy,
+    Settings, TwinCritic,
+};
+use mecbench_sdk::nn::{normal_tensor, seeded_init, soft_update, Activation, Mlp};
+use mecbench_sdk::{
+    validate, Agent, BuildContext, Learner, LearnerInstance, PluginError, TrainReport, VecEnv,
+};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use tch::nn::{self, Module, OptimizerConfig};
+use tch::{Kind, Tensor};
+
+/// Multi-objective TD3. Defaults: docs/algorithms.md (replay 1e5, smoothing noise 0.2 clipped
+/// at 0.5, actor delay 2, exploration noise 0.1) and the TD3 authors' / stable-baselines3's
+/// (lr 3e-4, batch 256, gamma 0.99, tau 0.005, 256-256 ReLU), with 1,000 random warm-up steps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Td3 {
+    /// Adam step size of actor and critics.
+    #[serde(deserialize_with = "validate::positive")]
+    pub learning_rate: f64,
+    /// Replay buffer capacity (transitions).
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub buffer_size: usize,
+    /// Environment steps of uniform random actions before the first update.
+    pub learning_starts: usize,
+    /// Minibatch size of each gradient update.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub batch_size: usize,
+    /// Soft target update coefficient.
+    #[serde(deserialize_with = "validate::unit_open")]
+    pub tau: f64,
+    /// Discount factor.
+    #[serde(deserialize_with = "validate::probability")]
+    pub gamma: f64,
+    /// Hidden layer sizes of actor and critics.
+    #[serde(deserialize_with = "hidden_sizes")]
+    pub hidden: Vec<usize>,
+    /// Hidden activation.
+    pub activation: Activation,
+    /// Environment steps per iteration (one gradient update each after `learning_starts`).
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub steps_per_iter: usize,
+    /// Environment copies stepped together.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub num_envs: usize,
+    /// Critic updates per actor and target update.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub policy_delay: usize,
+    /// Std of the Gaussian noise on the target policy's action.
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub target_policy_noise: f64,
+    /// The target noise is clipped to +-this.
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub target_noise_clip: f64,
+    /// Std of the Gaussian exploration noise on the actor's action.
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub exploration_noise: f64,
+    /// A child task starts with a copy of its parent's replay buffer (the rewards are stored
+    /// as vectors, so they hold under any weight); else with an empty one.
+    pub inherit_replay: bool,
+}
+
+impl Default for Td3 {
+    fn default() -> Self {
+        Td3 {
+            learning_rate: 3e-4,
+            buffer_size: 100_000,
+            learning_starts: 1000,
+            batch_size: 256,
+            tau: 0.005,
+            gamma: 0.99,
+            hidden: vec![256, 256],
+            activation: Activation::Relu,
+            steps_per_iter: 1000,
+            num_envs: 1,
+            policy_delay: 2,
+            target_policy_noise: 0.2,
+            target_noise_clip: 0.5,
+            exploration_noise: 0.1,
+            inherit_replay: true,
+        }
+    }
+}
+
+impl Td3 {
+    fn settings(&self) -> Settings {
+        Settings {
+            buffer_size: self.buffer_size,
+            learning_starts: self.learning_starts,
+            batch_size: self.batch_size,
+            gamma: self.gamma,
+            tau: self.tau,
+            learning_rate: self.learning_rate,
+            hidden: self.hidden.clone(),
+            activation: self.activation,
+            steps_per_iter: self.steps_per_iter,
+            num_envs: self.num_envs,
+            inherit_replay: self.inherit_replay,
+        }
+    }
+}
+
+mecbench_sdk::register_plugin! {
+    kind: Learner,
+    name: "td3",
+    config: Td3,
+    summary: "multi-objective TD3: twin vector critics, target smoothing, delayed actor updates",
+    params: [
+        "learning_rate" => "Adam step size (actor, critics)",
+        "buffer_size" => "replay buffer capacity (transitions)",
+        "learning_starts" => "env steps of uniform random actions before the first update",
+        "batch_size" => "minibatch size per gradient update",
+        "tau" => "soft target update coefficient",
+        "gamma" => "discount factor",
+        "hidden" => "hidden layer sizes of actor and critics",
+        "activation" => "hidden activation: relu or tanh",
+        "steps_per_iter" => "env steps per iteration (one update each)",
+        "num_envs" => "environment copies stepped together",
+        "policy_delay" => "critic updates per actor and target update",
+        "target_policy_noise" => "std of the target action noise (action units, range [-1, 1])",
+        "target_noise_clip" => "clip of the target action noise",
+        "exploration_noise" => "std of the Gaussian exploration noise (action units)",
+        "inherit_replay" => "a child task copies its parent's replay buffer",
+    ],
+}
+
+#[typetag::serde(name = "td3")]
+impl Learner for Td3 {
+    fn build(&self, ctx: &BuildContext) -> Result<LearnerInstance, PluginError> {
+        Ok(LearnerInstance::Agent(Box::new(Td3Agent::new(self, ctx)?)))
+    }
+}
+
+/// Target policy smoothing: clip(a' + clip(std * noise, -clip, clip), -1, 1), with `noise`
+/// standard normal.
+pub(crate) fn smoothed_target_action(a: &Tensor, noise: &Tensor, std: f64, clip: f64) -> Tensor {
+    (a + (noise * std).clamp(-clip, clip)).clamp(-1.0, 1.0)
+}
+
+/// The agent [`Td3`] builds.
+pub struct Td3Agent {
+    cfg: Td3,
+    core: Core,
+    actor_vs: nn::VarStore,
+    actor: Mlp,
+    actor_target_vs: nn::VarStore,
+    actor_target: Mlp,
+    critic_vs: nn::VarStore,
+    critic: TwinCritic,
+    target_vs: nn::VarStore,
+    target: TwinCritic,
+    actor_opt: nn::Optimizer,
+    critic_opt: nn::Optimizer,
+    /// Mean of the last actor loss (reported between delayed updates).
+    last_actor_loss: f64,
+}
+
+impl Td3Agent {
+    fn assemble(cfg: &Td3, core: Core) -> Result<Td3Agent, PluginError> {
+        let (od, ad, m) = (core.obs_dim, core.act_dim, core.m);
+        let s = &core.s;
+        let actor_vs = nn::VarStore::new(core.device);
+        let actor = Mlp::new(&(actor_vs.root() / "pi"), od, &s.hidden, ad, s.activation);
+        let actor_target_vs = nn::VarStore::new(core.device);
+        let actor_target = Mlp::new(
+            &(actor_target_vs.root() / "pi"),
+            od,
+            &s.hidden,
+            ad,
+            s.activation,
+        );
+        let critic_vs = nn::VarStore::new(core.device);
+        let critic = TwinCritic::new(&critic_vs.root(), (od, ad, m), s);
+        let target_vs = nn::VarStore::new(core.device);
+        let target = TwinCritic::new(&target_vs.root(), (od, ad, m), s);
+        let opt = |vs: &nn::VarStore| {
+            nn::Adam::default()
+                .build(vs, s.learning_rate)
+                .map_err(|e| PluginError::Training(format!("td3: optimiser: {e}")))
+        };
+        Ok(Td3Agent {
+            actor_opt: opt(&actor_vs)?,
+            critic_opt: opt(&critic_vs)?,
+            cfg: cfg.clone(),
+            actor_vs,
+            actor,
+            actor_target_vs,
+            actor_target,
+            critic_vs,
+            critic,
+            target_vs,
+            target,
+            core,
+            last_actor_loss: 0.0,
+        })
+    }
+
+    /// A fresh agent: parameters drawn from the agent's RNG (actor, then critics), targets
+    /// copied.
+    pub fn new(cfg: &Td3, ctx: &BuildContext) -> Result<Td3Agent, PluginError> {
+        let core = Core::new("td3", cfg.settings(), ctx)?;
+        let mut a = Td3Agent::assemble(cfg, core)?;
+        seeded_init(&a.actor_vs, &mut a.core.rng, &[], 1.0);
+        seeded_init(&a.critic_vs, &mut a.core.rng, &[], 1.0);
+        let err = |e: tch::TchError| PluginError::Training(format!("td3: target copy: {e}"));
+        a.actor_target_vs.copy(&a.actor_vs).map_err(err)?;
+        a.target_vs.copy(&a.critic_vs).map_err(err)?;
+        Ok(a)
+    }
+
+    /// A child: copies of all parameters (actor, critics, targets), fresh Adam states, the new
+    /// weight and RNG stream, the parent's counters and (with `inherit_replay`) buffer.
+    pub fn child_agent(&self, weight: &[f64], seed: u64) -> Result<Td3Agent, PluginError> {
+        let core = self.core.child("td3", weight, seed)?;
+        let mut a = Td3Agent::assemble(&self.cfg, core)?;
+        let err = |e: tch::TchError| PluginError::Training(format!("td3: child copy: {e}"));
+        a.actor_vs.copy(&self.actor_vs).map_err(err)?;
+        a.actor_target_vs.copy(&self.actor_target_vs).map_err(err)?;
+        a.critic_vs.copy(&self.critic_vs).map_err(err)?;
+        a.target_vs.copy(&self.target_vs).map_err(err)?;
+        a.last_actor_loss = self.last_actor_loss;
+        Ok(a)
+    }
+
+    #[cfg(test)]
+    fn stores(&self) -> Vec<&nn::VarStore> {
+        vec![
+            &self.actor_vs,
+            &self.actor_target_vs,
+            &self.critic_vs,
+            &self.target_vs,
+        ]
+    }
+
+    fn policy(&self, obs: &Tensor) -> Tensor {
+        self.actor.forward(obs).tanh()
+    }
+}
+
+impl OffPolicy for Td3Agent {
+    const NAME: &'static str = "td3";
+
+    fn core(&mut self) -> &mut Core {
+        &mut self.core
+    }
+
+    fn explore(&mut self, obs: &Tensor) -> Tensor {
+        let n = obs.size()[0] as usize;
+        let noise = normal_tensor(&mut self.core.rng, n, self.core.act_dim, self.core.device);
+        (self.policy(obs) + noise * self.cfg.exploration_noise).clamp(-1.0, 1.0)
+    }
+
+    fn update(&mut self, b: &Batch) -> Vec<(&'static str, f64)> {
+        let (ad, dev) = (self.core.act_dim, self.core.device);
+        let noise = normal_tensor(&mut self.core.rng, b.len, ad, dev);
+        let y = tch::no_grad(|| {
+            let a2 = self.actor_target.forward(&b.next_obs).tanh();
+            let a2 = smoothed_target_action(
+                &a2,
+                &noise,
+                self.cfg.target_policy_noise,
+                self.cfg.target_noise_clip,
+            );
+            let (t1, t2) = self.target.forward(&b.next_obs, &a2);
+            bellman_target(
+                &b.rew,
+                &b.done,
+                &twin_min(&t1, &t2, &self.core.w),
+                self.core.s.gamma,
+            )
+        });
+        let (q1, q2) = self.critic.forward(&b.obs, &b.act);
+        let c_loss = critic_loss(&q1, &q2, &y);
+        self.critic_opt.zero_grad();
+        c_loss.backward();
+        self.critic_opt.step();
+
+        if self.core.updates % self.cfg.policy_delay as u64 == 0 {
+            // Delayed actor update on w . Q1 (critics frozen: no critic parameter gradients),
+            // then the target updates.
+            self.critic_vs.freeze();
+            let q = self.critic.forward_q1(&b.obs, &self.policy(&b.obs));
+            let a_loss = -weighted(&q, &self.core.w).mean(Kind::Float);
+            self.actor_opt.zero_grad();
+            a_loss.backward();
+            self.actor_opt.step();
+            self.critic_vs.unfreeze();
+            self.last_actor_loss = a_loss.double_value(&[]);
+            soft_update(&mut self.target_vs, &self.critic_vs, self.core.s.tau);
+            soft_update(&mut self.actor_target_vs, &self.actor_vs, self.core.s.tau);
+        }
+        vec![
+            ("critic", c_loss.double_value(&[])),
+            ("actor", self.last_actor_loss),
+        ]
+    }
+}
+
+impl Agent for Td3Agent {
+    fn train(&mut self, envs: &mut VecEnv, iterations: usize) -> Result<TrainReport, PluginError> {
+        offpolicy::train(self, envs, iterations)
+    }
+
+    fn act(&mut self, obs: &[f32], deterministic: bool, action: &mut [f32]) {
+        let (od, ad, dev) = (self.core.obs_dim, self.core.act_dim, self.core.device);
+        let x = mecbench_sdk::nn::matrix(&obs[..od], 1, od, dev);
+        let a = tch::no_grad(|| {
+            if deterministic {
+                self.policy(&x)
+            } else {
+                self.explore(&x)
+            }
+        });
+        action[..ad].copy_from_slice(&mecbench_sdk::nn::to_vec(&a));
+    }
+
+    fn child(&self, weight: &[f64], seed: u64) -> Result<Box<dyn Agent>, PluginError> {
+        Ok(Box::new(self.child_agent(weight, seed)?))
+    }
+
+    fn weight(&self) -> &[f64] {
+        &self.core.weight
+    }
+
+    fn num_envs(&self) -> usize {
+        self.core.s.num_envs
+    }
+
+    /// Parameters (`actor.ot`, `actor_target.ot`, `critic.ot`, `critic_target.ot`) and
+    /// `state.json` (weight, counters). Not saved: the replay buffer, Adam states, the RNG.
+    fn save(&self, dir: &Path) -> Result<(), PluginError> {
+        self.core.save(
+            "td3",
+            dir,
+            &[
+                ("actor", &self.actor_vs),
+                ("actor_target", &self.actor_target_vs),
+                ("critic", &self.critic_vs),
+                ("critic_target", &self.target_vs),
+            ],
+            serde_json::json!({}),
+        )
+    }
+
+    fn load(&mut self, dir: &Path) -> Result<(), PluginError> {
+        self.core
+            .load(
+                "td3",
+                dir,
+                &mut [
+                    ("actor", &mut self.actor_vs),
+                    ("actor_target", &mut self.actor_target_vs),
+                    ("critic", &mut self.critic_vs),
+                    ("critic_target", &mut self.target_vs),
+                ],
+            )
+            .map(|_| ())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::offpolicy::stores_equal;
+    use crate::offpolicy::testutil::{bandit_envs, pendulum_envs, pendulum_validation};
+
+    fn small() -> Td3 {
+        Td3 {
+            learning_starts: 64,
+            steps_per_iter: 200,
+            batch_size: 32,
+            hidden: vec![32, 32],
+            ..Td3::default()
+        }
+    }
+
+    fn pendulum_ctx(seed: u64) -> BuildContext {
+        BuildContext {
+            obs_dim: 3,
+            act_dim: 1,
+            num_objectives: 1,
+            weight: vec![1.0],
+            seed,
+            cuda: false,
+        }
+    }
+
+    fn trained(seed: u64) -> Td3Agent {
+        let mut a = Td3Agent::new(&small(), &pendulum_ctx(seed)).unwrap();
+        let mut envs = pendulum_envs(1, 3);
+        let rep = a.train(&mut envs, 1).unwrap();
+        assert_eq!(rep.env_steps, 200);
+        assert_eq!(a.core.updates, 200 - 64 + 1);
+        a
+    }
+
+    #[test]
+    fn config_defaults_and_validation() {
+        let l: Box<dyn Learner> = serde_yaml::from_str("kind: td3").unwrap();
+        assert_eq!(l.label(), "td3");
+        let t: Td3 = serde_yaml::from_str("policy_delay: 3").unwrap();
+        assert_eq!(
+            (t.policy_delay, t.target_policy_noise, t.target_noise_clip),
+            (3, 0.2, 0.5)
+        );
+        assert_eq!(t.exploration_noise, 0.1);
+        assert!(serde_yaml::from_str::<Td3>("policy_delay: 0").is_err());
+        assert!(serde_yaml::from_str::<Td3>("exploration_noise: -0.1").is_err());
+        assert!(serde_yaml::from_str::<Td3>("ent_coef_init: 1").is_err());
+        assert!(matches!(
+            Td3::default().build(&pendulum_ctx(1)),
+            Ok(LearnerInstance::Agent(_))
+        ));
+    }
+
+    #[test]
+    fn target_smoothing_clips_noise_and_action() {
+        // std 0.2, clip 0.5: noise 3 -> 0.6 -> 0.5, then 0.9 + 0.5 -> 1 (action clip);
+        // -1 -> -0.2; -10 -> -2 -> -0.5, -0.2 - 0.5 = -0.7; 0.25 -> 0.05.
+        let a = Tensor::from_slice(&[0.9f32, 0.0, -0.2, 0.0]).view([4, 1]);
+        let noise = Tensor::from_slice(&[3.0f32, -1.0, -10.0, 0.25]).view([4, 1]);
+        let s = mecbench_sdk::nn::to_vec(&smoothed_target_action(&a, &noise, 0.2, 0.5));
+        let expect = [1.0f32, -0.2, -0.7, 0.05];
+        for (x, e) in s.iter().zip(expect) {
+            assert!((x - e).abs() < 1e-6, "{s:?} vs {expect:?}");
+        }
+    }
+
+    #[test]
+    fn actor_updates_are_delayed() {
+        tch::set_num_threads(1);
+        let cfg = Td3 {
+            policy_delay: 2,
+            learning_starts: 8,
+            batch_size: 8,
+            steps_per_iter: 8,
+            hidden: vec![8],
+            ..Td3::default()
+        };
+        let ctx = BuildContext {
+            obs_dim: 1,
+            act_dim: 1,
+            num_objectives: 2,
+            weight: vec![0.5, 0.5],
+            seed: 1,
+            cuda: false,
+        };
+        let mut a = Td3Agent::new(&cfg, &ctx).unwrap();
+        // 8 warm-up steps, then one update (update 1, odd): the actor and targets stay.
+        a.train(&mut bandit_envs(), 1).unwrap();
+        assert_eq!(a.core.updates, 1);
+        assert!(stores_equal(&[&a.actor_vs], &[&a.actor_target_vs]));
+        let before = a.critic_vs.variables()["q1.l0.weight"].copy();
+        let target_before = a.target_vs.variables()["q1.l0.weight"].copy();
+        assert!(!before.equal(&target_before));
+        assert!(target_before.equal(&a.target_vs.variables()["q1.l0.weight"]));
+        // The next update (2) moves the actor and both targets.
+        let mut envs = bandit_envs();
+        let cfg1 = a.core.s.steps_per_iter;
+        a.core.s.steps_per_iter = 1;
+        a.train(&mut envs, 1).unwrap();
+        a.core.s.steps_per_iter = cfg1;
+        assert_eq!(a.core.updates, 2);
+        assert!(!stores_equal(&[&a.actor_vs], &[&a.actor_target_vs]));
+        assert!(!target_before.equal(&a.target_vs.variables()["q1.l0.weight"]));
+    }
+
+    #[test]
+    fn training_is_deterministic() {
+        tch::set_num_threads(1);
+        let a = trained(5);
+        let b = trained(5);
+        let c = trained(6);
+        assert!(stores_equal(&a.stores(), &b.stores()));
+        assert!(!stores_equal(&a.stores(), &c.stores()));
+        let h: Vec<_> = (0..2).map(|_| std::thread::spawn(|| trained(5))).collect();
+        let r: Vec<Td3Agent> = h.into_iter().map(|h| h.join().unwrap()).collect();
+        assert!(stores_equal(&a.stores(), &r[0].stores()));
+        assert!(stores_equal(&a.stores(), &r[1].stores()));
+    }
+
+    #[test]
+    fn learns_a_two_objective_bandit() {
+        tch::set_num_threads(1);
+        let cfg = Td3 {
+            learning_starts: 64,
+            batch_size: 64,
+            hidden: vec![32, 32],
+            learning_rate: 3e-3,
+            steps_per_iter: 1500,
+            ..Td3::default()
+        };
+        let ctx = BuildContext {
+            obs_dim: 1,
+            act_dim: 1,
+            num_objectives: 2,
+            weight: vec![0.5, 0.5],
+            seed: 1,
+            cuda: false,
+        };
+        let mut a = Td3Agent::new(&cfg, &ctx).unwrap();
+        let rep = a.train(&mut bandit_envs(), 1).unwrap();
+        let mut act = [0f32];
+        a.act(&[1.0], true, &mut act);
+        assert!(
+            (act[0] - 0.5).abs() < 0.1,
+            "deterministic action {} (want 0.5), {rep:?}",
+            act[0]
+        );
+    }
+
+    #[test]
+    fn save_load_round_trip() {
+        tch::set_num_threads(1);
+        let mut a = trained(7);
+        let dir = std::env::temp_dir().join(format!("mecbench-td3-{}", std::process::id()));
+        a.save(&dir).unwrap();
+        let mut b = Td3Agent::new(&small(), &pendulum_ctx(99)).unwrap();
+        b.load(&dir).unwrap();
+        assert!(stores_equal(&a.stores(), &b.stores()));
+        for k in 0..5 {
+            let obs = [(k as f32).cos(), (k as f32).sin(), k as f32 - 2.0];
+            let (mut x, mut y) = ([0f32], [0f32]);
+            a.act(&obs, true, &mut x);
+            b.act(&obs, true, &mut y);
+            assert_eq!(x, y);
+        }
+        // A SAC agent does not load a TD3 directory.
+        let mut s = crate::sac::SacAgent::new(
+            &crate::sac::Sac {
+                hidden: vec![32, 32],
+                ..Default::default()
+            },
+            &pendulum_ctx(1),
+        )
+        .unwrap();
+        assert!(s.load(&dir).is_err());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn child_inherits_parameters_and_takes_the_new_weight() {
+        tch::set_num_threads(1);
+        let cfg = Td3 {
+            hidden: vec![16],
+            learning_starts: 10,
+            batch_size: 8,
+            steps_per_iter: 30,
+            ..Td3::default()
+        };
+        let ctx = BuildContext {
+            obs_dim: 1,
+            act_dim: 1,
+            num_objectives: 2,
+            weight: vec![1.0, 0.0],
+            seed: 3,
+            cuda: false,
+        };
+        let mut p = Td3Agent::new(&cfg, &ctx).unwrap();
+        p.train(&mut bandit_envs(), 1).unwrap();
+        let mut c = p.child_agent(&[0.3, 0.7], 11).unwrap();
+        assert!(stores_equal(&p.stores(), &c.stores()));
+        assert_eq!(c.weight(), &[0.3, 0.7]);
+        assert_eq!(c.core.buffer.len(), p.core.buffer.len());
+        let (mut x, mut y) = ([0f32], [0f32]);
+        p.act(&[1.0], true, &mut x);
+        c.act(&[1.0], true, &mut y);
+        assert_eq!(x, y);
+        let fresh = Td3 {
+            inherit_replay: false,
+            ..cfg
+        };
+        let mut q = Td3Agent::new(&fresh, &ctx).unwrap();
+        q.train(&mut bandit_envs(), 1).unwrap();
+        assert_eq!(q.child_agent(&[0.5, 0.5], 1).unwrap().core.buffer.len(), 0);
+        c.train(&mut bandit_envs(), 1).unwrap();
+        assert!(!stores_equal(&p.stores(), &c.stores()));
+    }
+
+    /// The real check: TD3 on Pendulum, 20,000 steps, deterministic return every 2,000.
+    /// Run: `cargo test --release -p mecbench-learners td3_pendulum -- --ignored --nocapture`
+    #[test]
+    #[ignore]
+    fn td3_pendulum_validation() {
+        let mut a = Td3Agent::new(&Td3::default(), &pendulum_ctx(1)).unwrap();
+        let last = pendulum_validation("td3", &mut a);
+        assert!(last >= -300.0, "final deterministic return {last}");
+    }
+}

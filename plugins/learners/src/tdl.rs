@@ -1,1 +1,647 @@
-//! (being written)
+//! `tdl`: target distribution learning, direct method (Zhang, Li, Li, AAAI 2020), extended to
+//! multiple objectives by the paper (its Algorithm 4, eqs. 24-31): actions a = mu(s) + y sigma
+//! with y ~ N(0, I) and a state-independent sigma; from the sign of the weighted advantage
+//! A_w = w . A (eq. 24) each sample gets a target mean (eq. 28) and a target variance (eq. 27);
+//! the actor regresses mu(s) onto the target means, the vector critic onto the returns, and
+//! sigma moves towards the batch's target variance (eqs. 31 and 30).
+
+use crate::onpolicy::{self, invalid, Core};
+use mecbench_sdk::nn::Activation;
+use mecbench_sdk::{
+    validate, Agent, BuildContext, Learner, LearnerInstance, PluginError, TrainReport, VecEnv,
+};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use tch::nn::{self, Module, OptimizerConfig};
+use tch::{Kind, Tensor};
+
+/// Target distribution learning, direct method. Defaults are the reference code's
+/// (docs/algorithms.md, "MOPG").
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Tdl {
+    /// Initial Adam learning rate.
+    #[serde(deserialize_with = "validate::positive")]
+    pub lr: f64,
+    /// Learning rate reached after `lr_decay_iters` iterations (linear decay; the reference
+    /// decays to 0 over its whole run).
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub lr_final: f64,
+    /// Iterations of the linear decay from `lr` to `lr_final` (0: `lr_final` throughout). A
+    /// child task continues its parent's count.
+    pub lr_decay_iters: usize,
+    /// Discount factor gamma.
+    #[serde(deserialize_with = "validate::unit_open")]
+    pub gamma: f64,
+    /// GAE's lambda (the reference's `lamda`).
+    #[serde(deserialize_with = "validate::probability")]
+    pub gae_lambda: f64,
+    /// Environment steps per iteration T (the reference's `batch_size`), over all copies.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub steps_per_iter: usize,
+    /// Passes E over each batch (the reference's `num_epoch`).
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub epochs: usize,
+    /// Minibatch size M.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub minibatch_size: usize,
+    /// y2_max = 2 alpha: the bound on ||y||^2 of a target mean's step (eq. 28).
+    #[serde(deserialize_with = "validate::positive")]
+    pub y2_max: f64,
+    /// phi of eq. 30: sigma_new = sigma^(1/(phi+1)) sigma_old^(phi/(phi+1)).
+    #[serde(deserialize_with = "validate::positive")]
+    pub phi: f64,
+    /// Initial sigma (the reference's `init_std`).
+    #[serde(deserialize_with = "validate::positive")]
+    pub init_std: f64,
+    /// Weight of the critic's squared error in the loss.
+    #[serde(deserialize_with = "validate::non_negative")]
+    pub value_loss_coef: f64,
+    /// Passes after which the critic stops training within an iteration (the reference: 30 of
+    /// its 60).
+    pub value_epochs: usize,
+    /// Environment copies stepped together (the reference collects from one).
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub num_envs: usize,
+    /// Hidden layer sizes of the actor and of the critic.
+    #[serde(deserialize_with = "onpolicy::hidden_layers")]
+    pub hidden: Vec<usize>,
+    /// Hidden activation.
+    pub activation: Activation,
+}
+
+impl Default for Tdl {
+    fn default() -> Self {
+        Tdl {
+            lr: 1e-4,
+            lr_final: 0.0,
+            lr_decay_iters: 500,
+            gamma: 0.995,
+            gae_lambda: 0.97,
+            steps_per_iter: 2048,
+            epochs: 60,
+            minibatch_size: 256,
+            y2_max: 0.05,
+            phi: 1.0,
+            init_std: 0.3,
+            value_loss_coef: 0.5,
+            value_epochs: 30,
+            num_envs: 1,
+            hidden: vec![64, 64],
+            activation: Activation::Tanh,
+        }
+    }
+}
+
+mecbench_sdk::register_plugin! {
+    kind: Learner,
+    name: "tdl",
+    config: Tdl,
+    summary: "target distribution learning (direct method, the paper's Algorithm 4) on w . A",
+    params: [
+        "lr" => "initial Adam learning rate (1e-4)",
+        "lr_final" => "learning rate at the end of the linear decay (0)",
+        "lr_decay_iters" => "iterations of the linear decay (500)",
+        "gamma" => "discount factor (0.995)",
+        "gae_lambda" => "GAE lambda (0.97)",
+        "steps_per_iter" => "env steps per iteration T, over all copies (2048)",
+        "epochs" => "passes E over each batch (60)",
+        "minibatch_size" => "minibatch size M (256)",
+        "y2_max" => "2 alpha, bound on the squared step of a target mean, eq. 28 (0.05)",
+        "phi" => "phi of the sigma update, eq. 30 (1)",
+        "init_std" => "initial sigma (0.3)",
+        "value_loss_coef" => "critic loss weight (0.5)",
+        "value_epochs" => "passes that train the critic (30)",
+        "num_envs" => "env copies stepped together (1)",
+        "hidden" => "hidden layer sizes of actor and critic ([64, 64])",
+        "activation" => "hidden activation, tanh or relu (tanh)",
+    ],
+}
+
+#[typetag::serde(name = "tdl")]
+impl Learner for Tdl {
+    fn build(&self, ctx: &BuildContext) -> Result<LearnerInstance, PluginError> {
+        Ok(LearnerInstance::Agent(Box::new(TdlAgent::new(
+            self.clone(),
+            ctx,
+        )?)))
+    }
+}
+
+/// sign(x) with sign(0) = 0.
+fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// Eq. 28, the target means: mu_hat_t = mu_old(s_t) + sign(A_w,t) min(1, sqrt(y2_max) / ||y_t||)
+/// y_t sigma_old, with y2_max = 2 alpha. `mu_old` and `y` are rows of `sigma_old.len()` values,
+/// one row per entry of `adv_w`.
+pub(crate) fn target_means(
+    mu_old: &[f32],
+    y: &[f32],
+    sigma_old: &[f64],
+    adv_w: &[f64],
+    y2_max: f64,
+) -> Vec<f32> {
+    let ad = sigma_old.len();
+    let mut out = Vec::with_capacity(mu_old.len());
+    for (i, &a) in adv_w.iter().enumerate() {
+        let yr = &y[i * ad..(i + 1) * ad];
+        let norm = yr.iter().map(|&v| (v as f64).powi(2)).sum::<f64>().sqrt();
+        let scale = if norm > 0.0 {
+            (y2_max.sqrt() / norm).min(1.0)
+        } else {
+            1.0
+        };
+        let s = sign(a);
+        for j in 0..ad {
+            out.push((mu_old[i * ad + j] as f64 + s * scale * yr[j] as f64 * sigma_old[j]) as f32);
+        }
+    }
+    out
+}
+
+/// Eq. 27, the target variances: sigma_hat_t^2 = (a_t - mu_old(s_t))^2 where A_w,t > 0, else
+/// sigma_old^2; rows as in [`target_means`].
+pub(crate) fn target_variances(
+    actions: &[f32],
+    mu_old: &[f32],
+    sigma_old: &[f64],
+    adv_w: &[f64],
+) -> Vec<f64> {
+    let ad = sigma_old.len();
+    let mut out = Vec::with_capacity(actions.len());
+    for (i, &a) in adv_w.iter().enumerate() {
+        for j in 0..ad {
+            out.push(if a > 0.0 {
+                (actions[i * ad + j] as f64 - mu_old[i * ad + j] as f64).powi(2)
+            } else {
+                sigma_old[j] * sigma_old[j]
+            });
+        }
+    }
+    out
+}
+
+/// Eq. 31: sigma = sqrt(mean over the batch of sigma_hat_t^2), per action dimension.
+pub(crate) fn batch_sigma(target_var: &[f64], ad: usize) -> Vec<f64> {
+    let rows = (target_var.len() / ad).max(1) as f64;
+    (0..ad)
+        .map(|j| (target_var.iter().skip(j).step_by(ad).sum::<f64>() / rows).sqrt())
+        .collect()
+}
+
+/// Eq. 30: sigma_new = sigma^(1/(phi+1)) sigma_old^(phi/(phi+1)), per dimension.
+pub(crate) fn sigma_update(sigma: &[f64], sigma_old: &[f64], phi: f64) -> Vec<f64> {
+    sigma
+        .iter()
+        .zip(sigma_old)
+        .map(|(s, o)| s.powf(1.0 / (phi + 1.0)) * o.powf(phi / (phi + 1.0)))
+        .collect()
+}
+
+/// A TDL agent built by [`Tdl`].
+pub struct TdlAgent {
+    cfg: Tdl,
+    core: Core,
+    opt: nn::Optimizer,
+    /// The state-independent standard deviation sigma, per action dimension.
+    sigma: Vec<f64>,
+}
+
+impl TdlAgent {
+    fn new(cfg: Tdl, ctx: &BuildContext) -> Result<Self, PluginError> {
+        if cfg.num_envs > cfg.steps_per_iter {
+            return Err(invalid("tdl", "num_envs", "exceeds steps_per_iter"));
+        }
+        let core = Core::new("tdl", ctx, &cfg.hidden, cfg.activation, None)?;
+        let opt = optimiser(&cfg, &core)?;
+        let sigma = vec![cfg.init_std; ctx.act_dim];
+        Ok(TdlAgent {
+            cfg,
+            core,
+            opt,
+            sigma,
+        })
+    }
+
+    fn sigma32(&self) -> Vec<f32> {
+        self.sigma.iter().map(|&s| s as f32).collect()
+    }
+
+    /// One iteration of Algorithm 4.
+    fn iterate(&mut self, envs: &mut VecEnv) -> Result<Vec<(String, f64)>, PluginError> {
+        let cfg = &self.cfg;
+        let n = envs.len();
+        let ad = self.core.dims.ad;
+        let m = self.core.dims.m;
+        let steps = (cfg.steps_per_iter / n).max(1);
+        let sigma_old = self.sigma.clone();
+        // Line 1: T transitions.
+        let ro = self.core.collect(envs, steps, &self.sigma32(), cfg.gamma);
+        let ev = self.core.evaluate(&ro);
+        let rows = ro.len();
+        // Line 2: the (weighted) advantage; only its sign is used, so it is not standardised.
+        let adv = onpolicy::gae(
+            &ro.rewards,
+            &ev.values,
+            &ro.dones,
+            &ev.last_values,
+            (n, m),
+            cfg.gamma,
+            cfg.gae_lambda,
+        );
+        let aw =
+            onpolicy::weighted_advantages(&adv, &self.core.weight, &self.core.norm.ret_scale());
+        let returns =
+            onpolicy::discounted_returns(&ro.rewards, &ro.dones, &ev.last_values, n, m, cfg.gamma);
+        // Lines 3-4: targets.
+        let mu_old = mecbench_sdk::nn::to_vec(&ev.means);
+        let mu_hat = target_means(&mu_old, &ro.noise, &sigma_old, &aw, cfg.y2_max);
+        let var_hat = target_variances(&ro.actions, &mu_old, &sigma_old, &aw);
+
+        let dev = self.core.device;
+        let mu_hat_t = mecbench_sdk::nn::matrix(&mu_hat, rows, ad, dev);
+        let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
+        let ret_t = mecbench_sdk::nn::matrix(&ret32, rows, m, dev);
+        let lr = onpolicy::linear_schedule(
+            cfg.lr,
+            cfg.lr_final,
+            self.core.iteration,
+            cfg.lr_decay_iters,
+        );
+        self.opt.set_lr(lr);
+
+        // Lines 5-9: E T / M regressions of mu onto mu_hat and of the critic onto the returns.
+        let (mut pl_sum, mut pl_n, mut vl_sum, mut vl_n) = (0.0, 0usize, 0.0, 0usize);
+        for epoch in 0..cfg.epochs {
+            let train_critic = epoch < cfg.value_epochs && cfg.value_loss_coef > 0.0;
+            for idx in onpolicy::minibatches(rows, cfg.minibatch_size, &mut self.core.rng) {
+                let ix = Tensor::from_slice(&idx).to_device(dev);
+                let obs = ev.obs.index_select(0, &ix);
+                let target = mu_hat_t.index_select(0, &ix);
+                let mean = self.core.actor.forward(&obs);
+                let pl = (mean - target).pow_tensor_scalar(2).mean(Kind::Float);
+                let loss = if train_critic {
+                    let vl = self.core.value_loss(&obs, &ret_t.index_select(0, &ix));
+                    vl_sum += vl.double_value(&[]);
+                    vl_n += 1;
+                    &pl + vl * cfg.value_loss_coef
+                } else {
+                    pl.shallow_clone()
+                };
+                self.opt.zero_grad();
+                loss.backward();
+                self.opt.step();
+                pl_sum += pl.double_value(&[]);
+                pl_n += 1;
+            }
+        }
+        // Lines 10-11: sigma from the batch's target variance (eq. 31), damped by eq. 30.
+        let sigma_batch = batch_sigma(&var_hat, ad);
+        self.sigma = sigma_update(&sigma_batch, &sigma_old, cfg.phi);
+        self.core.iteration += 1;
+        self.core.refresh_cpu()?;
+        let positive = aw.iter().filter(|&&a| a > 0.0).count() as f64 / rows.max(1) as f64;
+        onpolicy::check_losses(vec![
+            ("policy".into(), pl_sum / pl_n.max(1) as f64),
+            ("value".into(), vl_sum / vl_n.max(1) as f64),
+            ("sigma".into(), self.sigma.iter().sum::<f64>() / ad as f64),
+            ("positive_adv".into(), positive),
+            ("lr".into(), lr),
+        ])
+    }
+}
+
+fn optimiser(cfg: &Tdl, core: &Core) -> Result<nn::Optimizer, PluginError> {
+    nn::Adam::default()
+        .build(&core.vs, cfg.lr)
+        .map_err(|e| PluginError::Training(format!("building Adam: {e}")))
+}
+
+/// What `agent.json` keeps beyond the shared state.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TdlExtra {
+    sigma: Vec<f64>,
+}
+
+impl Agent for TdlAgent {
+    fn train(&mut self, envs: &mut VecEnv, iterations: usize) -> Result<TrainReport, PluginError> {
+        let start = envs.steps();
+        let mut losses = Vec::new();
+        for _ in 0..iterations {
+            losses = self.iterate(envs)?;
+        }
+        Ok(TrainReport {
+            env_steps: envs.steps() - start,
+            episode_returns: envs.take_finished(),
+            losses,
+        })
+    }
+
+    fn act(&mut self, obs: &[f32], deterministic: bool, action: &mut [f32]) {
+        let sigma = self.sigma32();
+        self.core.act(obs, deterministic, &sigma, action);
+    }
+
+    fn child(&self, weight: &[f64], seed: u64) -> Result<Box<dyn Agent>, PluginError> {
+        let core = self.core.child(weight, seed)?;
+        let opt = optimiser(&self.cfg, &core)?;
+        Ok(Box::new(TdlAgent {
+            cfg: self.cfg.clone(),
+            core,
+            opt,
+            sigma: self.sigma.clone(),
+        }))
+    }
+
+    fn weight(&self) -> &[f64] {
+        &self.core.weight
+    }
+
+    fn num_envs(&self) -> usize {
+        self.cfg.num_envs
+    }
+
+    fn save(&self, dir: &Path) -> Result<(), PluginError> {
+        let extra = serde_json::to_value(TdlExtra {
+            sigma: self.sigma.clone(),
+        })
+        .map_err(|e| PluginError::Io(e.to_string()))?;
+        self.core.save(dir, "tdl", extra)
+    }
+
+    fn load(&mut self, dir: &Path) -> Result<(), PluginError> {
+        let extra = self.core.load(dir, "tdl")?;
+        let x: TdlExtra = serde_json::from_value(extra)
+            .map_err(|e| PluginError::Io(format!("{}: {e}", dir.display())))?;
+        if x.sigma.len() != self.core.dims.ad {
+            return Err(PluginError::Io(format!(
+                "{}: sigma of the wrong length",
+                dir.display()
+            )));
+        }
+        self.sigma = x.sigma;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::onpolicy::testutil::{bandit, evaluate, pendulum, same_params, scratch};
+    use mecbench_sdk::EnvFactory;
+
+    fn ctx(factory: &EnvFactory, weight: &[f64], seed: u64) -> BuildContext {
+        let env = factory();
+        BuildContext {
+            obs_dim: env.obs_dim(),
+            act_dim: env.act_dim(),
+            num_objectives: env.num_objectives(),
+            weight: weight.to_vec(),
+            seed,
+            cuda: false,
+        }
+    }
+
+    fn agent(cfg: &Tdl, factory: &EnvFactory, weight: &[f64], seed: u64) -> TdlAgent {
+        TdlAgent::new(cfg.clone(), &ctx(factory, weight, seed)).unwrap()
+    }
+
+    fn tiny() -> Tdl {
+        Tdl {
+            steps_per_iter: 256,
+            epochs: 2,
+            minibatch_size: 64,
+            num_envs: 2,
+            hidden: vec![16, 16],
+            ..Tdl::default()
+        }
+    }
+
+    fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < tol)
+    }
+
+    #[test]
+    fn target_mean_eq28_by_hand() {
+        // sigma_old = (0.5, 2), y2_max = 0.25 (sqrt = 0.5).
+        // Row 0: mu = (0, 1), y = (0.3, 0.4), ||y|| = 0.5 -> factor min(1, 1) = 1, A > 0:
+        //        mu_hat = (0 + 0.3 * 0.5, 1 + 0.4 * 2) = (0.15, 1.8).
+        // Row 1: mu = (1, -1), y = (3, 4), ||y|| = 5 -> factor 0.1, A < 0:
+        //        mu_hat = (1 - 0.1 * 3 * 0.5, -1 - 0.1 * 4 * 2) = (0.85, -1.8).
+        // Row 2: A = 0 -> mu_hat = mu = (2, 2).
+        let mu = [0.0f32, 1.0, 1.0, -1.0, 2.0, 2.0];
+        let y = [0.3f32, 0.4, 3.0, 4.0, 1.0, 1.0];
+        let out = target_means(&mu, &y, &[0.5, 2.0], &[2.0, -1.0, 0.0], 0.25);
+        let expect = [0.15f32, 1.8, 0.85, -1.8, 2.0, 2.0];
+        for (a, b) in out.iter().zip(&expect) {
+            assert!((a - b).abs() < 1e-6, "{out:?}");
+        }
+    }
+
+    #[test]
+    fn target_variance_eq27_eq31_by_hand() {
+        // Rows as above with a = mu + y sigma_old: row 0 a = (0.15, 1.8), A > 0:
+        // (a - mu)^2 = (0.0225, 0.64); rows 1 (A < 0) and 2 (A = 0): sigma_old^2 = (0.25, 4).
+        // Eq. 31: sigma^2 = ((0.0225 + 0.25 + 0.25) / 3, (0.64 + 4 + 4) / 3) = (0.174167, 2.88).
+        let mu = [0.0f32, 1.0, 1.0, -1.0, 2.0, 2.0];
+        let a = [0.15f32, 1.8, 2.5, 7.0, 3.0, 3.0];
+        let v = target_variances(&a, &mu, &[0.5, 2.0], &[2.0, -1.0, 0.0]);
+        assert!(
+            close(&v, &[0.0225, 0.64, 0.25, 4.0, 0.25, 4.0], 1e-6),
+            "{v:?}"
+        );
+        let s = batch_sigma(&v, 2);
+        assert!(
+            close(&s, &[(0.5225f64 / 3.0).sqrt(), 2.88f64.sqrt()], 1e-6),
+            "{s:?}"
+        );
+        // Eq. 30 with phi = 1: sqrt(sigma sigma_old) = (sqrt(0.417333 * 0.5), sqrt(1.697056 * 2))
+        // = (0.456800, 1.842309).
+        let new = sigma_update(&s, &[0.5, 2.0], 1.0);
+        assert!(close(&new, &[0.456800, 1.842309], 1e-5), "{new:?}");
+    }
+
+    #[test]
+    fn sigma_update_eq30_by_hand() {
+        // sigma = 4, sigma_old = 1: phi = 1 -> 4^(1/2) = 2; phi = 3 -> 4^(1/4) = 1.414214.
+        assert!(close(&sigma_update(&[4.0], &[1.0], 1.0), &[2.0], 1e-12));
+        assert!(close(
+            &sigma_update(&[4.0], &[1.0], 3.0),
+            &[2f64.sqrt()],
+            1e-12
+        ));
+        // A fixed point: sigma = sigma_old stays.
+        assert!(close(&sigma_update(&[0.3], &[0.3], 1.0), &[0.3], 1e-12));
+    }
+
+    #[test]
+    fn config_defaults_and_validation() {
+        let l: Box<dyn Learner> = serde_yaml::from_str("kind: tdl").unwrap();
+        assert_eq!(l.label(), "tdl");
+        assert!(serde_yaml::from_str::<Box<dyn Learner>>("kind: tdl\ny2_max: 0").is_err());
+        assert!(serde_yaml::from_str::<Box<dyn Learner>>("kind: tdl\ngamma: 1.5").is_err());
+        assert!(serde_yaml::from_str::<Box<dyn Learner>>("kind: tdl\nbatch: 10").is_err());
+        let t: Tdl = serde_yaml::from_str("phi: 2").unwrap();
+        assert_eq!((t.phi, t.epochs, t.minibatch_size), (2.0, 60, 256));
+    }
+
+    fn trained(seed: u64) -> TdlAgent {
+        let f = pendulum();
+        let mut a = agent(&tiny(), &f, &[1.0], seed);
+        let mut envs = VecEnv::new(&f, 2, 5);
+        let rep = a.train(&mut envs, 2).unwrap();
+        assert_eq!(rep.env_steps, 512);
+        assert!(rep.losses.iter().all(|(_, v)| v.is_finite()));
+        a
+    }
+
+    #[test]
+    fn training_is_deterministic() {
+        tch::set_num_threads(1);
+        let a = trained(7);
+        let b = trained(7);
+        let c = trained(8);
+        assert!(same_params(&a.core.vs, &b.core.vs));
+        assert_eq!(a.sigma, b.sigma);
+        assert!(!same_params(&a.core.vs, &c.core.vs));
+    }
+
+    #[test]
+    fn training_is_deterministic_across_threads() {
+        tch::set_num_threads(1);
+        let h1 = std::thread::spawn(|| trained(11));
+        let h2 = std::thread::spawn(|| trained(11));
+        let (a, b) = (h1.join().unwrap(), h2.join().unwrap());
+        assert!(same_params(&a.core.vs, &b.core.vs));
+        assert_eq!(a.sigma, b.sigma);
+    }
+
+    #[test]
+    fn save_load_and_child() {
+        tch::set_num_threads(1);
+        let mut a = trained(3);
+        assert_ne!(a.sigma, vec![0.3]);
+        let dir = scratch("tdl-save");
+        a.save(&dir).unwrap();
+        let f = pendulum();
+        let mut b = agent(&tiny(), &f, &[1.0], 99);
+        b.load(&dir).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert!(same_params(&a.core.vs, &b.core.vs));
+        assert_eq!(a.sigma, b.sigma);
+        let (mut x, mut y) = ([0f32; 1], [0f32; 1]);
+        for k in 0..20 {
+            let o = [(k as f32).cos(), (k as f32).sin(), k as f32 * 0.2 - 2.0];
+            a.act(&o, true, &mut x);
+            b.act(&o, true, &mut y);
+            assert_eq!(x, y);
+        }
+        let c = a.core.child(&[1.0], 77).unwrap();
+        assert!(same_params(&a.core.vs, &c.vs));
+        let mut child = a.child(&[1.0], 77).unwrap();
+        assert_eq!(child.weight(), &[1.0]);
+        a.act(&[0.3, 0.4, 0.5], true, &mut x);
+        child.act(&[0.3, 0.4, 0.5], true, &mut y);
+        assert_eq!(x, y);
+        let fb = bandit();
+        let two = agent(&tiny(), &fb, &[0.5, 0.5], 1);
+        assert_eq!(two.child(&[0.9, 0.1], 2).unwrap().weight(), &[0.9, 0.1]);
+    }
+
+    #[test]
+    fn learns_the_weighted_bandit_optimum() {
+        // As for PPO: w = (0.75, 0.25) on (-(a - 0.9)^2, -(a + 0.5)^2), optimum a* = 0.55.
+        tch::set_num_threads(1);
+        let f = bandit();
+        let cfg = Tdl {
+            steps_per_iter: 256,
+            epochs: 10,
+            minibatch_size: 64,
+            num_envs: 4,
+            lr: 3e-3,
+            lr_decay_iters: 0,
+            lr_final: 3e-3,
+            hidden: vec![16],
+            ..Tdl::default()
+        };
+        let mut a = agent(&cfg, &f, &[0.75, 0.25], 1);
+        let mut act = [0f32];
+        a.act(&[1.0], true, &mut act);
+        assert!(act[0].abs() < 0.1, "{act:?}");
+        let mut envs = VecEnv::new(&f, 4, 1);
+        a.train(&mut envs, 40).unwrap();
+        a.act(&[1.0], true, &mut act);
+        assert!(
+            (act[0] - 0.55).abs() < 0.08,
+            "mean action {} (optimum 0.55), sigma {:?}",
+            act[0],
+            a.sigma
+        );
+        // Near the optimum few samples improve: sigma has shrunk.
+        assert!(a.sigma[0] < 0.3, "{:?}", a.sigma);
+        // The best weighted return is -(0.75 * 0.35^2 + 0.25 * 1.05^2) = -0.3675, and an action
+        // off the optimum by d loses exactly d^2.
+        let r = evaluate(&mut a, &f, 1);
+        let d = f64::from(act[0]) - 0.55;
+        assert!(
+            (0.75 * r[0] + 0.25 * r[1] - (-0.3675 - d * d)).abs() < 1e-6,
+            "{r:?}"
+        );
+    }
+
+    /// The real check on Pendulum:
+    /// `cargo test --release -p mecbench-learners -- --ignored --nocapture tdl_pendulum`.
+    /// Set `PENDULUM_STEPS` to change the budget (300,000 by default).
+    #[test]
+    #[ignore]
+    fn tdl_pendulum_validation() {
+        tch::set_num_threads(1);
+        let budget: u64 = std::env::var("PENDULUM_STEPS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(300_000);
+        let f = pendulum();
+        // `PENDULUM_CFG` (YAML, e.g. "gamma: 0.9") overrides the defaults.
+        let cfg: Tdl = match std::env::var("PENDULUM_CFG") {
+            Ok(y) => serde_yaml::from_str(&y).expect("PENDULUM_CFG"),
+            Err(_) => Tdl::default(),
+        };
+        println!("tdl pendulum config: {cfg:?}");
+        let mut a = agent(&cfg, &f, &[1.0], 1);
+        let mut envs = VecEnv::new(&f, cfg.num_envs, 1);
+        let t0 = std::time::Instant::now();
+        let mut it = 0;
+        let mut last = evaluate(&mut a, &f, 10)[0];
+        println!("tdl pendulum: iter 0 steps 0 eval {last:.1}");
+        while envs.steps() < budget {
+            let rep = a.train(&mut envs, 1).unwrap();
+            it += 1;
+            if it % 20 == 0 || envs.steps() >= budget {
+                last = evaluate(&mut a, &f, 10)[0];
+                let tr: f64 = rep.episode_returns.iter().map(|r| r[0]).sum::<f64>()
+                    / rep.episode_returns.len().max(1) as f64;
+                println!(
+                    "tdl pendulum: iter {it} steps {} eval {last:.1} train {tr:.1} losses {:?} ({:.1} s)",
+                    envs.steps(),
+                    rep.losses,
+                    t0.elapsed().as_secs_f64()
+                );
+            }
+        }
+        println!(
+            "tdl pendulum final: {last:.1} after {} steps, {:.1} s",
+            envs.steps(),
+            t0.elapsed().as_secs_f64()
+        );
+        assert!(last > -700.0, "tdl reached only {last:.1} on Pendulum");
+    }
+}

@@ -19,9 +19,16 @@ pub trait MoEnv: Send {
     /// Starts an episode from `seed`, writing the first observation.
     fn reset(&mut self, seed: u64, obs: &mut [f32]);
     /// Applies `action`, writes the next observation and the reward vector; returns true when
-    /// the episode ended (a true terminal or the time limit: every episode here has a fixed
-    /// length and the time is in the observation, so both are terminal).
+    /// the episode ended.
     fn step(&mut self, action: &[f32], obs: &mut [f32], reward: &mut [f64]) -> bool;
+    /// Whether the episode the last [`MoEnv::step`] ended was cut by a time limit that the
+    /// observation does not show (Gymnasium's `truncated`, as for Pendulum): the state then
+    /// still has a value, and learners bootstrap from the final observation instead of treating
+    /// the end as terminal. False by default: the UAV-MEC observation carries the slot index,
+    /// so its last slot is a true terminal of the time-aware problem.
+    fn truncated(&self) -> bool {
+        false
+    }
 }
 
 /// Builds fresh copies of one environment (same map or constants), for vectorising.
@@ -39,6 +46,10 @@ pub struct VecEnv {
     /// Returns of the episodes finished since the last [`VecEnv::take_finished`].
     finished: Vec<Vec<f64>>,
     steps: u64,
+    /// Last observation of each copy whose episode ended on the last step (before its reset).
+    final_obs: Vec<f32>,
+    /// Whether each copy's episode was truncated on the last step.
+    truncated: Vec<bool>,
 }
 
 /// What one vectorised step produced, row-major per copy.
@@ -59,6 +70,8 @@ impl VecEnv {
         let m = envs[0].num_objectives();
         let mut v = VecEnv {
             obs: vec![0.0; od * envs.len()],
+            final_obs: vec![0.0; od * envs.len()],
+            truncated: vec![false; envs.len()],
             running: vec![0.0; m * envs.len()],
             envs,
             seed,
@@ -130,7 +143,10 @@ impl VecEnv {
                 self.running[i * m + k] += rewards[i * m + k];
             }
             dones[i] = done;
+            self.truncated[i] = done && self.envs[i].truncated();
             if done {
+                self.final_obs[i * od..(i + 1) * od]
+                    .copy_from_slice(&self.obs[i * od..(i + 1) * od]);
                 self.finished
                     .push(self.running[i * m..(i + 1) * m].to_vec());
                 self.running[i * m..(i + 1) * m]
@@ -141,6 +157,19 @@ impl VecEnv {
             }
         }
         self.steps += self.envs.len() as u64;
+    }
+
+    /// Per copy, whether the last [`VecEnv::step_into`] ended its episode by truncation
+    /// ([`MoEnv::truncated`]).
+    pub fn truncated(&self) -> &[bool] {
+        &self.truncated
+    }
+
+    /// The observations that ended the episodes of the last [`VecEnv::step_into`], row-major
+    /// like [`VecEnv::obs`]; a row is meaningful only where that step ended the copy's episode
+    /// (`obs()` already shows the next episode's first observation there).
+    pub fn final_obs(&self) -> &[f32] {
+        &self.final_obs
     }
 
     /// The returns of the episodes finished since the last call.
@@ -283,6 +312,10 @@ impl MoEnv for Pendulum {
         self.write_obs(obs);
         self.t >= Self::STEPS
     }
+    fn truncated(&self) -> bool {
+        // Gymnasium's TimeLimit: the 200-step end is not in the observation.
+        self.t >= Self::STEPS
+    }
 }
 
 #[cfg(test)]
@@ -334,6 +367,18 @@ mod tests {
             v.step_into(&zero, &mut rewards, &mut dones);
         }
         assert!(dones.iter().all(|&d| d));
+        // Pendulum's end is a time limit; the final observation is kept, the new episode shown.
+        assert!(v.truncated().iter().all(|&t| t));
+        // Copy 0 ran episode 1: the same pendulum stepped alone ends where final_obs says.
+        let mut lone = Pendulum::new(false);
+        let mut obs = [0f32; 3];
+        let mut r = [0f64; 1];
+        lone.reset(derive_seed(9, "train-episode", 1), &mut obs);
+        for _ in 0..Pendulum::STEPS {
+            lone.step(&[0.0], &mut obs, &mut r);
+        }
+        assert_eq!(&v.final_obs()[..3], &obs[..]);
+        assert_ne!(&v.final_obs()[..3], &v.obs()[..3]);
         let fin = v.take_finished();
         assert_eq!(fin.len(), 3);
         assert!(fin.iter().all(|r| r[0] < 0.0));

@@ -176,9 +176,9 @@ impl RunningMeanStd {
     pub fn normalise(&self, x: &mut [f32], clip: f32) {
         let d = self.mean.len();
         for row in x.chunks_exact_mut(d) {
-            for k in 0..d {
-                let z = ((row[k] as f64 - self.mean[k]) / (self.var[k] + 1e-8).sqrt()) as f32;
-                row[k] = z.clamp(-clip, clip);
+            for ((v, mean), var) in row.iter_mut().zip(&self.mean).zip(&self.var) {
+                let z = ((*v as f64 - mean) / (var + 1e-8).sqrt()) as f32;
+                *v = z.clamp(-clip, clip);
             }
         }
     }

@@ -1,0 +1,82 @@
+//! Criterion benchmark of one on-policy iteration of `ppo` and `tdl` on one core
+//! (`tch::set_num_threads(1)`): 2,048 environment steps on the UAV-MEC env with the default
+//! configuration (N = 10 GDs, first-come-first-served), then 10 epochs of 32 minibatches
+//! (minibatch 64) with 64-64 tanh networks. The learners issue aims at under 150 ms.
+//!
+//! Run: `cargo bench -p mecbench-learners --bench onpolicy`
+//! (the throughput, in elements/s, is environment steps per second).
+
+use criterion::{criterion_group, criterion_main, Criterion, SamplingMode, Throughput};
+use mecbench_learners::{Ppo, Tdl};
+use mecbench_schedulers::Fcfs;
+use mecbench_sdk::mo::{MoEnv, UavMecMoEnv};
+use mecbench_sdk::{Agent, BuildContext, EnvConfig, EnvFactory, Learner, LearnerInstance, VecEnv};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Environment steps per iteration.
+const STEPS: usize = 2048;
+
+fn agent(learner: &dyn Learner, obs_dim: usize) -> Box<dyn Agent> {
+    let ctx = BuildContext {
+        obs_dim,
+        act_dim: 3,
+        num_objectives: 2,
+        weight: vec![0.5, 0.5],
+        seed: 1,
+        cuda: false,
+    };
+    match learner.build(&ctx).expect("build") {
+        LearnerInstance::Agent(a) => a,
+        LearnerInstance::Heuristic(_) => panic!("not an agent"),
+    }
+}
+
+fn onpolicy(c: &mut Criterion) {
+    tch::set_num_threads(1);
+    let factory: EnvFactory = Arc::new(|| {
+        Box::new(UavMecMoEnv::new(
+            &EnvConfig::default(),
+            1,
+            Arc::new(Fcfs {}),
+        )) as Box<dyn MoEnv>
+    });
+    let obs_dim = factory().obs_dim();
+    let mut group = c.benchmark_group("onpolicy-uav-n10");
+    group
+        .sampling_mode(SamplingMode::Flat)
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(2))
+        .measurement_time(Duration::from_secs(10))
+        .throughput(Throughput::Elements(STEPS as u64));
+    let ppo = Ppo {
+        steps_per_iter: STEPS,
+        epochs: 10,
+        minibatches: 32,
+        hidden: vec![64, 64],
+        ..Ppo::default()
+    };
+    // TDL with the same batch shape as PPO (its own defaults are 60 epochs of 256).
+    let tdl = Tdl {
+        steps_per_iter: STEPS,
+        epochs: 10,
+        minibatch_size: STEPS / 32,
+        value_epochs: 10,
+        hidden: vec![64, 64],
+        ..Tdl::default()
+    };
+    let learners: [(&str, &dyn Learner); 2] = [("ppo", &ppo), ("tdl", &tdl)];
+    for (name, learner) in learners {
+        for num_envs in [1usize, 4] {
+            let mut a = agent(learner, obs_dim);
+            let mut envs = VecEnv::new(&factory, num_envs, 7);
+            group.bench_function(format!("{name}/64-64/envs-{num_envs}"), |b| {
+                b.iter(|| a.train(&mut envs, 1).expect("train"))
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, onpolicy);
+criterion_main!(benches);
