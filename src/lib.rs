@@ -3,9 +3,12 @@
 //! expands the matrix of methods x seeds, runs every cell in parallel and reports the objectives
 //! (total task delay f1 and UAV energy f2).
 
+pub mod emo;
 pub mod envinfo;
 pub mod exit;
+pub mod pareto;
 pub mod plugins;
+pub mod population;
 pub mod report;
 pub mod results;
 pub mod runner;

@@ -72,6 +72,24 @@ pub const METRICS: &[Metric] = &[
         decimals: 0,
         get: |r| r.weighted_return_before.map(|_| r.steps_per_s),
     },
+    Metric {
+        key: "hypervolume",
+        header: "hypervolume",
+        decimals: 4,
+        get: |r| r.hypervolume,
+    },
+    Metric {
+        key: "sparsity",
+        header: "sparsity",
+        decimals: 4,
+        get: |r| r.sparsity,
+    },
+    Metric {
+        key: "front_size",
+        header: "front size",
+        decimals: 1,
+        get: |r| (!r.front.is_empty()).then_some(r.front.len() as f64),
+    },
 ];
 
 /// The summary of `records`, methods in the order of `methods`.
@@ -128,6 +146,11 @@ pub trait Exporter {
 fn fmt_estimate(e: Option<&Estimate>, decimals: usize) -> String {
     match e {
         None => "-".into(),
+        // Hypervolumes in task-s x J run to 1e9 and more: scientific notation there.
+        Some(e) if e.mean.abs() >= 1e6 => match e.ci95 {
+            Some(h) => format!("{:.3e} ± {:.2e}", e.mean, h),
+            None => format!("{:.3e}", e.mean),
+        },
         Some(e) => match e.ci95 {
             Some(h) => format!("{:.*} ± {:.*}", decimals, e.mean, decimals, h),
             None => format!("{:.*}", decimals, e.mean),
@@ -164,7 +187,7 @@ impl Exporter for Markdown {
                 m.seeds_ok.to_string()
             };
             out.push_str(&format!("| {} | {} |", m.method, seeds));
-            for met in METRICS {
+            for met in &cols {
                 out.push_str(&format!(
                     " {} |",
                     fmt_estimate(m.metrics.get(met.key), met.decimals)
@@ -245,9 +268,7 @@ mod tests {
             }),
             episodes: vec![],
             trajectory: vec![],
-            env_steps: 0,
-            wall_s: 0.0,
-            steps_per_s: 0.0,
+            ..CellRecord::default()
         }
     }
 
@@ -267,6 +288,12 @@ mod tests {
         assert!((e.ci95.expect("two") - 12.706 * 5.0).abs() < 1e-9);
         let md = Markdown.render(&s);
         assert!(md.contains("| a | 2 (1 failed) | 15 ± 64 |"), "{md}");
+        // Every row has as many cells as the header (a column no method has is dropped from
+        // both).
+        let cells = |l: &str| l.matches('|').count();
+        let lines: Vec<&str> = md.lines().filter(|l| l.starts_with('|')).collect();
+        assert!(lines.len() >= 3);
+        assert!(lines.iter().all(|l| cells(l) == cells(lines[0])), "{md}");
         let csv = Csv.render(&s);
         assert!(
             csv.lines()

@@ -1,5 +1,6 @@
 //! The results directory: per-cell records in `runs.jsonl`, the summary, atomic writes.
 
+pub use crate::emo::{FrontMember, GenerationRecord};
 use crate::stats::Estimate;
 use mecbench_sdk::env::EpisodeStats;
 use serde::{Deserialize, Serialize};
@@ -71,17 +72,18 @@ impl Objectives {
 }
 
 /// Whether a cell finished.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum CellStatus {
     /// It finished.
+    #[default]
     Ok,
     /// It failed; `error` says why.
     Failed,
 }
 
 /// One line of `runs.jsonl`: one method x seed.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CellRecord {
     /// The method's name.
     pub method: String,
@@ -130,6 +132,32 @@ pub struct CellRecord {
     /// The UAV's path in the first evaluation episode (m).
     #[serde(default)]
     pub trajectory: Vec<[f64; 2]>,
+    /// The cell's Pareto front (costs F, minimised): EP of the framework for learning methods,
+    /// the one point (f1, f2) of a greedy method (UAV-MEC), empty otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub front: Vec<FrontMember>,
+    /// The interpolated front: one polyline per k-means cluster of EP.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub interpolated_front: Vec<Vec<Vec<f64>>>,
+    /// The k-means cluster of each front member.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub clusters: Vec<usize>,
+    /// Index into `front` of the balanced policy; `objectives`, `returns` and `trajectory`
+    /// are then the balanced policy's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub balanced: Option<usize>,
+    /// Hypervolume of `front` against the suite's shared reference point.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hypervolume: Option<f64>,
+    /// Sparsity of `front`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sparsity: Option<f64>,
+    /// The reference point `hypervolume` was computed against.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub reference_point: Vec<f64>,
+    /// The framework's per-generation curves (generation 0 is the warm-up).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub generations: Vec<GenerationRecord>,
     /// Environment steps taken (training and evaluation).
     pub env_steps: u64,
     /// Wall time of the cell (s).

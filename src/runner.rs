@@ -1,6 +1,7 @@
 //! The runner: expands a suite into cells (method x seed), runs them in parallel on rayon with
 //! indicatif progress, and writes the results directory as each cell finishes.
 
+use crate::emo::{self, EmoHooks, FrontMember, GenerationRecord, PolicyEval};
 use crate::report::{summarise, Csv, Exporter, Markdown};
 use crate::results::{
     read_runs, write_atomic, CellRecord, CellStatus, Objectives, ResultsError, RunsWriter, Summary,
@@ -108,7 +109,7 @@ pub fn cells(suite: &Suite) -> Vec<Cell> {
         let iterations = suite.iterations_for(m);
         for &seed in &suite.seeds {
             let key = serde_json::json!({
-                "env": env, "eval_episodes": suite.framework.eval_episodes,
+                "env": env, "framework": suite.framework,
                 "iterations": iterations, "device": suite.device, "weight": m.weight,
                 "learner": m.learner, "scheduler": m.scheduler, "seed": seed,
             });
@@ -136,6 +137,97 @@ struct CellResult {
     returns_before: Option<Vec<f64>>,
     train_iterations: usize,
     train_curve: Vec<Option<f64>>,
+    emo: Option<EmoPart>,
+}
+
+/// The framework's part of a cell's result.
+struct EmoPart {
+    front: Vec<FrontMember>,
+    interpolated: Vec<Vec<Vec<f64>>>,
+    clusters: Vec<usize>,
+    balanced: usize,
+    generations: Vec<GenerationRecord>,
+}
+
+/// The harness side of the framework for one cell: building, training environments and
+/// evaluation on the cell's map and evaluation episodes.
+struct CellHooks<'a> {
+    suite: &'a Suite,
+    cell: &'a Cell,
+    factory: EnvFactory,
+    bar: &'a ProgressBar,
+}
+
+impl EmoHooks for CellHooks<'_> {
+    fn new_agent(&self, weight: &[f64], task: usize) -> Result<Box<dyn Agent>, String> {
+        let mut ctx = build_context(&self.cell.env, self.suite.device, &self.cell.method, 0);
+        ctx.weight = weight.to_vec();
+        ctx.seed = derive_seed(self.cell.seed, "agent", task as u64);
+        match self
+            .cell
+            .method
+            .learner
+            .build(&ctx)
+            .map_err(|e| e.to_string())?
+        {
+            LearnerInstance::Agent(a) => Ok(a),
+            LearnerInstance::Heuristic(_) => Err("a heuristic learner has no framework".into()),
+        }
+    }
+
+    fn train_envs(&self, agent: &dyn Agent, generation: usize, task: usize) -> VecEnv {
+        let stream = (generation as u64) << 32 | task as u64;
+        VecEnv::new(
+            &self.factory,
+            agent.num_envs(),
+            derive_seed(self.cell.seed, "train", stream),
+        )
+    }
+
+    fn evaluate(&self, agent: &mut dyn Agent) -> PolicyEval {
+        let ev = evaluate_agent(self.suite, self.cell, agent);
+        PolicyEval {
+            objectives: ev.costs(),
+            returns: ev.mean_return(),
+            steps: ev.steps,
+        }
+    }
+
+    fn progress(&self, msg: String) {
+        self.bar.set_message(format!(
+            "{} seed {}: {msg}",
+            self.cell.method.name, self.cell.seed
+        ));
+    }
+}
+
+/// The training environments of a cell.
+fn env_factory(cell: &Cell) -> EnvFactory {
+    let map_seed = derive_seed(cell.seed, "map", 0);
+    let env_cfg = cell.env.clone();
+    let scheduler = cell.method.scheduler.clone();
+    match cell.env.kind {
+        EnvKind::UavMec => Arc::new(move || {
+            Box::new(UavMecMoEnv::new(&env_cfg, map_seed, scheduler.clone())) as Box<dyn MoEnv>
+        }),
+        EnvKind::Pendulum => {
+            let two = cell.env.pendulum_objectives == 2;
+            Arc::new(move || Box::new(Pendulum::new(two)) as Box<dyn MoEnv>)
+        }
+    }
+}
+
+/// A file-name-safe form of a method name.
+fn slug(name: &str) -> String {
+    name.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 /// The context a method's learner is built with for a cell seed.
@@ -198,6 +290,16 @@ struct Evaluation {
 }
 
 impl Evaluation {
+    /// The cost vector F: (f1, f2) means for UAV-MEC, the negated mean return otherwise.
+    fn costs(&self) -> Vec<f64> {
+        if self.episodes.is_empty() {
+            self.mean_return().iter().map(|r| -r).collect()
+        } else {
+            let o = Objectives::mean_of(&self.episodes);
+            vec![o.f1_task_s, o.f2_j]
+        }
+    }
+
     fn mean_return(&self) -> Vec<f64> {
         let n = self.returns.len().max(1) as f64;
         let m = self.returns.first().map_or(0, Vec::len);
@@ -249,6 +351,14 @@ fn evaluate_agent(suite: &Suite, cell: &Cell, agent: &mut dyn Agent) -> Evaluati
     ev
 }
 
+/// Evaluates `agent` as the harness does for `cell` (its map, its evaluation episodes, the
+/// deterministic policy): the cost vector F and the mean return vector. A policy saved by a run
+/// and loaded back gives the costs its front member records.
+pub fn evaluate_policy(suite: &Suite, cell: &Cell, agent: &mut dyn Agent) -> (Vec<f64>, Vec<f64>) {
+    let ev = evaluate_agent(suite, cell, agent);
+    (ev.costs(), ev.mean_return())
+}
+
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
@@ -256,7 +366,12 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// Runs one cell. A heuristic policy is evaluated on `eval_episodes` episodes on the seed's GD
 /// map. An agent is evaluated, trained `iterations` times under the method's weight, and
 /// evaluated again on the same episodes.
-fn run_cell(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> Result<CellResult, String> {
+fn run_cell(
+    suite: &Suite,
+    cell: &Cell,
+    bar: &ProgressBar,
+    policy_dir: Option<&Path>,
+) -> Result<CellResult, String> {
     let ctx = build_context(&cell.env, suite.device, &cell.method, cell.seed);
     let instance = cell.method.learner.build(&ctx).map_err(|e| e.to_string())?;
     let n_eval = suite.framework.eval_episodes;
@@ -296,21 +411,12 @@ fn run_cell(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> Result<CellResult,
             .mean_return();
             Ok(r)
         }
+        LearnerInstance::Agent(_) if cell.method.weight.is_none() => {
+            run_framework(suite, cell, bar, policy_dir)
+        }
         LearnerInstance::Agent(mut agent) => {
             let before = evaluate_agent(suite, cell, agent.as_mut());
-            let map_seed = derive_seed(cell.seed, "map", 0);
-            let env_cfg = cell.env.clone();
-            let scheduler = cell.method.scheduler.clone();
-            let factory: EnvFactory = match cell.env.kind {
-                EnvKind::UavMec => Arc::new(move || {
-                    Box::new(UavMecMoEnv::new(&env_cfg, map_seed, scheduler.clone()))
-                        as Box<dyn MoEnv>
-                }),
-                EnvKind::Pendulum => {
-                    let two = cell.env.pendulum_objectives == 2;
-                    Arc::new(move || Box::new(Pendulum::new(two)) as Box<dyn MoEnv>)
-                }
-            };
+            let factory = env_factory(cell);
             let mut venv = VecEnv::new(
                 &factory,
                 agent.num_envs(),
@@ -343,22 +449,71 @@ fn run_cell(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> Result<CellResult,
                 train_curve: curve,
                 trajectory: after.trajectory,
                 episodes: after.episodes,
+                emo: None,
             })
         }
     }
 }
 
-fn execute(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> CellRecord {
+/// Runs a learning method without a fixed weight through the framework; the cell's
+/// objectives, returns and trajectory are then the balanced policy's.
+fn run_framework(
+    suite: &Suite,
+    cell: &Cell,
+    bar: &ProgressBar,
+    policy_dir: Option<&Path>,
+) -> Result<CellResult, String> {
+    let hooks = CellHooks {
+        suite,
+        cell,
+        factory: env_factory(cell),
+        bar,
+    };
+    let settings = suite.framework.emo();
+    let m = cell.env.num_objectives();
+    let mut out = emo::run(&settings, m, cell.seed, &hooks)?;
+    if let Some(dir) = policy_dir {
+        let d = dir
+            .join(slug(&cell.method.name))
+            .join(format!("seed-{}", cell.seed));
+        let root = dir.parent().unwrap_or(dir);
+        emo::save_front(&mut out, &d, root)?;
+    }
+    let balanced = {
+        let mut a = out.balanced_agent.lock().unwrap_or_else(|p| p.into_inner());
+        evaluate_agent(suite, cell, a.as_mut())
+    };
+    let iterations = settings.warmup_iters + settings.generations * settings.iters_per_generation;
+    Ok(CellResult {
+        env_steps: out.env_steps + balanced.steps,
+        returns: balanced.mean_return(),
+        returns_before: None,
+        train_iterations: iterations,
+        train_curve: Vec::new(),
+        trajectory: balanced.trajectory,
+        episodes: balanced.episodes,
+        emo: Some(EmoPart {
+            front: out.front,
+            interpolated: out.interpolated,
+            clusters: out.clusters,
+            balanced: out.balanced,
+            generations: out.generations,
+        }),
+    })
+}
+
+fn execute(suite: &Suite, cell: &Cell, bar: &ProgressBar, policy_dir: Option<&Path>) -> CellRecord {
     let start = Instant::now();
-    let result = std::panic::catch_unwind(AssertUnwindSafe(|| run_cell(suite, cell, bar)))
-        .unwrap_or_else(|p| {
-            let msg = p
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_else(|| "unknown panic".into());
-            Err(format!("panicked: {msg}"))
-        });
+    let result =
+        std::panic::catch_unwind(AssertUnwindSafe(|| run_cell(suite, cell, bar, policy_dir)))
+            .unwrap_or_else(|p| {
+                let msg = p
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_else(|| "unknown panic".into());
+                Err(format!("panicked: {msg}"))
+            });
     let wall_s = start.elapsed().as_secs_f64();
     let learner = serde_json::to_value(&cell.method.learner).unwrap_or_default();
     let scheduler = serde_json::to_value(&cell.method.scheduler).unwrap_or_default();
@@ -384,27 +539,82 @@ fn execute(suite: &Suite, cell: &Cell, bar: &ProgressBar) -> CellRecord {
         env_steps: 0,
         wall_s,
         steps_per_s: 0.0,
+        front: Vec::new(),
+        interpolated_front: Vec::new(),
+        clusters: Vec::new(),
+        balanced: None,
+        hypervolume: None,
+        sparsity: None,
+        reference_point: Vec::new(),
+        generations: Vec::new(),
     };
     match result {
-        Ok(r) => CellRecord {
-            objectives: (!r.episodes.is_empty()).then(|| Objectives::mean_of(&r.episodes)),
-            weighted_return: dot(&weight, &r.returns),
-            weighted_return_before: r.returns_before.as_ref().map(|b| dot(&weight, b)),
-            returns: r.returns,
-            returns_before: r.returns_before,
-            train_iterations: r.train_iterations,
-            train_curve: r.train_curve,
-            episodes: r.episodes,
-            trajectory: r.trajectory,
-            env_steps: r.env_steps,
-            steps_per_s: r.env_steps as f64 / wall_s.max(1e-9),
-            ..base
-        },
+        Ok(mut r) => {
+            let objectives = (!r.episodes.is_empty()).then(|| Objectives::mean_of(&r.episodes));
+            let (front, interpolated_front, clusters, balanced, generations) = match r.emo.take() {
+                Some(e) => (
+                    e.front,
+                    e.interpolated,
+                    e.clusters,
+                    Some(e.balanced),
+                    e.generations,
+                ),
+                // A single policy is a front of one point.
+                None => (
+                    objectives
+                        .as_ref()
+                        .map(|o| FrontMember {
+                            objectives: vec![o.f1_task_s, o.f2_j],
+                            returns: r.returns.clone(),
+                            weight: weight.clone(),
+                            generation: 0,
+                            policy: None,
+                        })
+                        .into_iter()
+                        .collect(),
+                    Vec::new(),
+                    Vec::new(),
+                    None,
+                    Vec::new(),
+                ),
+            };
+            CellRecord {
+                front,
+                interpolated_front,
+                clusters,
+                balanced,
+                generations,
+                ..ok_record(base, r, objectives, &weight, wall_s)
+            }
+        }
         Err(e) => CellRecord {
             status: CellStatus::Failed,
             error: Some(e),
             ..base
         },
+    }
+}
+
+fn ok_record(
+    base: CellRecord,
+    r: CellResult,
+    objectives: Option<Objectives>,
+    weight: &[f64],
+    wall_s: f64,
+) -> CellRecord {
+    CellRecord {
+        objectives,
+        weighted_return: dot(weight, &r.returns),
+        weighted_return_before: r.returns_before.as_ref().map(|b| dot(weight, b)),
+        returns: r.returns,
+        returns_before: r.returns_before,
+        train_iterations: r.train_iterations,
+        train_curve: r.train_curve,
+        episodes: r.episodes,
+        trajectory: r.trajectory,
+        env_steps: r.env_steps,
+        steps_per_s: r.env_steps as f64 / wall_s.max(1e-9),
+        ..base
     }
 }
 
@@ -448,6 +658,55 @@ fn provenance() -> Provenance {
         host,
         mecbench_version: env!("CARGO_PKG_VERSION").to_string(),
         started_utc: utc_timestamp(),
+    }
+}
+
+/// The suite's reference point: `framework.reference`, or per objective the worst cost over
+/// every finished record's front (all methods, all seeds) plus 10% of the range.
+pub fn suite_reference(suite: &Suite, records: &[CellRecord]) -> Option<Vec<f64>> {
+    if let Some(r) = &suite.framework.reference {
+        return Some(r.clone());
+    }
+    let points: Vec<Vec<f64>> = records
+        .iter()
+        .filter(|r| r.status == CellStatus::Ok)
+        .flat_map(|r| r.front.iter().map(|m| m.objectives.clone()))
+        .collect();
+    let m = points.first()?.len();
+    if points.iter().any(|p| p.len() != m) {
+        return None;
+    }
+    Some(
+        (0..m)
+            .map(|k| {
+                let hi = points.iter().map(|p| p[k]).fold(f64::MIN, f64::max);
+                let lo = points.iter().map(|p| p[k]).fold(f64::MAX, f64::min);
+                hi + 0.1 * (hi - lo).max(hi.abs() * 1e-3)
+            })
+            .collect(),
+    )
+}
+
+/// Computes every record's hypervolume and sparsity, and its per-generation curve, against the
+/// suite's one reference point, so that methods compare on one scale.
+pub fn share_reference(suite: &Suite, records: &mut [CellRecord]) {
+    let Some(reference) = suite_reference(suite, records) else {
+        return;
+    };
+    for r in records.iter_mut().filter(|r| r.status == CellStatus::Ok) {
+        if r.front.is_empty() || r.front[0].objectives.len() != reference.len() {
+            continue;
+        }
+        let points: Vec<Vec<f64>> = r.front.iter().map(|m| m.objectives.clone()).collect();
+        let (hv, sp) = emo::front_metrics(&points, &reference);
+        r.hypervolume = Some(hv);
+        r.sparsity = Some(sp);
+        r.reference_point = reference.clone();
+        for g in &mut r.generations {
+            let (hv, sp) = emo::front_metrics(&g.front, &reference);
+            g.hypervolume = hv;
+            g.sparsity = sp;
+        }
     }
 }
 
@@ -552,12 +811,13 @@ pub fn run(loaded: &LoadedSuite, opts: &RunOptions) -> Result<RunOutcome, RunErr
     let write_error: Mutex<Option<ResultsError>> = Mutex::new(None);
     let fresh: Mutex<Vec<CellRecord>> = Mutex::new(Vec::new());
     let suite_arc = Arc::new(suite.clone());
+    let policy_dir = dir.join("policies");
     pool.install(|| {
         pending.par_iter().for_each(|cell| {
             let bar = multi.add(ProgressBar::new_spinner());
             bar.set_style(cell_style.clone());
             bar.enable_steady_tick(std::time::Duration::from_millis(200));
-            let rec = execute(&suite_arc, cell, &bar);
+            let rec = execute(&suite_arc, cell, &bar, Some(&policy_dir));
             bar.finish_and_clear();
             multi.remove(&bar);
             if let Ok(mut w) = writer.lock() {
@@ -597,7 +857,8 @@ pub fn run(loaded: &LoadedSuite, opts: &RunOptions) -> Result<RunOutcome, RunErr
             }
         }
     }
-    let records: Vec<CellRecord> = by_cell.into_iter().flatten().collect();
+    let mut records: Vec<CellRecord> = by_cell.into_iter().flatten().collect();
+    share_reference(suite, &mut records);
     let mut text = String::new();
     for r in &records {
         text.push_str(&serde_json::to_string(r).unwrap_or_default());

@@ -74,9 +74,51 @@ pub struct FrameworkConfig {
     /// seed (the same for every method of a seed).
     #[serde(deserialize_with = "validate::at_least_one")]
     pub eval_episodes: usize,
-    /// Training iterations of each learning method under its fixed weight (one policy update
-    /// each: see the learner's `steps_per_iter`). Greedy methods ignore it.
+    /// Training iterations of a learning method that sets its own `weight` (one policy, no
+    /// framework: the learners' validation); one policy update each (see the learner's
+    /// `steps_per_iter`). Greedy methods ignore it.
     pub iterations: usize,
+    /// N_p: tasks (evenly spread weights) of the evolutionary framework.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub tasks: usize,
+    /// M_w: warm-up iterations of each task.
+    pub warmup_iters: usize,
+    /// G: generations after the warm-up.
+    pub generations: usize,
+    /// Iterations of each task per generation.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub iters_per_generation: usize,
+    /// Angular bins of the performance buffer (PGMORL).
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub buffer_bins: usize,
+    /// Members each bin keeps.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub buffer_size: usize,
+    /// k of the k-means Pareto analysis.
+    #[serde(deserialize_with = "validate::at_least_one")]
+    pub clusters: usize,
+    /// Reference point of the hypervolume, in cost units (f1 task-s, f2 J for UAV-MEC), shared
+    /// by every method; by default the worst cost over all methods' fronts plus 10% of the
+    /// range, per objective.
+    #[serde(
+        default,
+        deserialize_with = "finite_point",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub reference: Option<Vec<f64>>,
+}
+
+fn finite_point<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Vec<f64>>, D::Error> {
+    use serde::de::Error;
+    let v = Option::<Vec<f64>>::deserialize(d)?;
+    if let Some(p) = &v {
+        if p.len() < 2 || p.iter().any(|x| !x.is_finite()) {
+            return Err(D::Error::custom(format!(
+                "must list at least two finite numbers (one per objective), got {p:?}"
+            )));
+        }
+    }
+    Ok(v)
 }
 
 impl Default for FrameworkConfig {
@@ -84,6 +126,30 @@ impl Default for FrameworkConfig {
         FrameworkConfig {
             eval_episodes: 5,
             iterations: 10,
+            tasks: 6,
+            warmup_iters: 10,
+            generations: 10,
+            iters_per_generation: 4,
+            buffer_bins: 20,
+            buffer_size: 2,
+            clusters: 3,
+            reference: None,
+        }
+    }
+}
+
+impl FrameworkConfig {
+    /// The framework's settings.
+    pub fn emo(&self) -> crate::emo::EmoSettings {
+        crate::emo::EmoSettings {
+            tasks: self.tasks,
+            warmup_iters: self.warmup_iters,
+            generations: self.generations,
+            iters_per_generation: self.iters_per_generation,
+            buffer_bins: self.buffer_bins,
+            buffer_size: self.buffer_size,
+            clusters: self.clusters,
+            reference: self.reference.clone(),
         }
     }
 }

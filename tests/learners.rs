@@ -11,9 +11,9 @@ env: {gds: 3, area_m: [300, 300], slots: 20}
 framework: {eval_episodes: 2, iterations: 2}
 methods:
   - {name: ppo-p, learner: {kind: ppo, steps_per_iter: 128, epochs: 2, minibatches: 4, num_envs: 2, hidden: [16, 16]}, env: {kind: pendulum}, weight: [1.0]}
-  - {name: tdl-p, learner: {kind: tdl, steps_per_iter: 128, epochs: 2, minibatch_size: 32, num_envs: 2, hidden: [16, 16]}, env: {kind: pendulum, pendulum_objectives: 2}}
+  - {name: tdl-p, learner: {kind: tdl, steps_per_iter: 128, epochs: 2, minibatch_size: 32, num_envs: 2, hidden: [16, 16]}, env: {kind: pendulum, pendulum_objectives: 2}, weight: [0.5, 0.5]}
   - {name: sac-u, learner: {kind: sac, learning_starts: 20, steps_per_iter: 30, batch_size: 16, hidden: [16, 16]}, scheduler: {kind: sa}, weight: [0.3, 0.7]}
-  - {name: td3-u, learner: {kind: td3, learning_starts: 20, steps_per_iter: 30, batch_size: 16, hidden: [16, 16]}, scheduler: {kind: fcfs}}
+  - {name: td3-u, learner: {kind: td3, learning_starts: 20, steps_per_iter: 30, batch_size: 16, hidden: [16, 16]}, scheduler: {kind: fcfs}, weight: [0.5, 0.5]}
 ";
 
 fn run(jobs: usize, dir: &Path) -> mecbench::runner::RunOutcome {

@@ -17,7 +17,7 @@
 //! - Twin minimum for vector critics: per sample, the twin whose weighted value w . Q is smaller
 //!   gives the whole vector (for targets) or the scalar (for SAC's actor).
 
-use mecbench_sdk::nn::{Activation, Mlp};
+use mecbench_sdk::nn::{Activation, Mlp, StackedMlp};
 use mecbench_sdk::rand::Rng;
 use mecbench_sdk::{BuildContext, PluginError, SimRng, TrainReport, VecEnv};
 use serde::de::{Deserialize, Deserializer, Error};
@@ -185,32 +185,62 @@ impl ReplayBuffer {
     }
 }
 
-/// Twin vector critics Q1, Q2: (s, a) -> R^m, each an MLP under `q1` / `q2`.
+/// Hidden layers up to this width run the twin critics as one [`StackedMlp`]; wider ones as two
+/// [`Mlp`]s. Measured on one core (N = 10 UAV-MEC, batch 256): stacking gains 10-14% steps/s
+/// with 64-64 networks, where libtorch's per-call overhead dominates, and loses about 20% with
+/// 256-256, where the batched product is slower than two plain matrix products.
+const STACK_MAX_WIDTH: usize = 128;
+
+/// Twin vector critics Q1, Q2: (s, a) -> R^m; narrow ones as one [`StackedMlp`] of two networks
+/// under `q` (variables `q.l*`), wide ones as two [`Mlp`]s under `q1` and `q2`.
 #[derive(Debug)]
-pub(crate) struct TwinCritic {
-    q1: Mlp,
-    q2: Mlp,
+pub(crate) enum TwinCritic {
+    /// Both networks in one batched call.
+    Stacked(StackedMlp),
+    /// Two separate networks.
+    Pair(Mlp, Mlp),
 }
 
 impl TwinCritic {
-    /// Builds both networks under `root` (variables `q1.l*`, `q2.l*`).
+    /// Builds both networks under `root`.
     pub fn new(root: &nn::Path<'_>, ctx_dims: (usize, usize, usize), s: &Settings) -> Self {
         let (od, ad, m) = ctx_dims;
-        TwinCritic {
-            q1: Mlp::new(&(root / "q1"), od + ad, &s.hidden, m, s.activation),
-            q2: Mlp::new(&(root / "q2"), od + ad, &s.hidden, m, s.activation),
+        if s.hidden.iter().all(|&h| h <= STACK_MAX_WIDTH) {
+            TwinCritic::Stacked(StackedMlp::new(
+                &(root / "q"),
+                2,
+                od + ad,
+                &s.hidden,
+                m,
+                s.activation,
+            ))
+        } else {
+            TwinCritic::Pair(
+                Mlp::new(&(root / "q1"), od + ad, &s.hidden, m, s.activation),
+                Mlp::new(&(root / "q2"), od + ad, &s.hidden, m, s.activation),
+            )
         }
     }
 
     /// (Q1(s, a), Q2(s, a)), each `[B, m]`.
     pub fn forward(&self, obs: &Tensor, act: &Tensor) -> (Tensor, Tensor) {
         let x = Tensor::cat(&[obs, act], 1);
-        (self.q1.forward(&x), self.q2.forward(&x))
+        match self {
+            TwinCritic::Stacked(q) => {
+                let q = q.forward(&x);
+                (q.select(0, 0), q.select(0, 1))
+            }
+            TwinCritic::Pair(q1, q2) => (q1.forward(&x), q2.forward(&x)),
+        }
     }
 
-    /// Q1(s, a) only, `[B, m]`.
+    /// Q1(s, a), `[B, m]`.
     pub fn forward_q1(&self, obs: &Tensor, act: &Tensor) -> Tensor {
-        self.q1.forward(&Tensor::cat(&[obs, act], 1))
+        match self {
+            // One batched call costs what one network does.
+            TwinCritic::Stacked(_) => self.forward(obs, act).0,
+            TwinCritic::Pair(q1, _) => q1.forward(&Tensor::cat(&[obs, act], 1)),
+        }
     }
 }
 
@@ -672,6 +702,35 @@ mod tests {
 
     fn t(v: &[f32], rows: i64, cols: i64) -> Tensor {
         Tensor::from_slice(v).view([rows, cols])
+    }
+
+    #[test]
+    fn twin_critics_stack_when_narrow() {
+        let settings = |hidden: Vec<usize>| Settings {
+            buffer_size: 10,
+            learning_starts: 0,
+            batch_size: 2,
+            gamma: 0.99,
+            tau: 0.005,
+            learning_rate: 1e-3,
+            hidden,
+            activation: Activation::Relu,
+            steps_per_iter: 1,
+            num_envs: 1,
+            inherit_replay: false,
+        };
+        for (hidden, stacked) in [(vec![64, 64], true), (vec![256, 256], false)] {
+            let vs = nn::VarStore::new(Device::Cpu);
+            let c = TwinCritic::new(&vs.root(), (3, 1, 2), &settings(hidden));
+            assert_eq!(matches!(c, TwinCritic::Stacked(_)), stacked);
+            let obs = t(&[0.1, 0.2, 0.3, -0.1, 0.0, 0.5], 2, 3);
+            let act = t(&[0.5, -0.5], 2, 1);
+            let (q1, q2) = c.forward(&obs, &act);
+            assert_eq!(q1.size(), vec![2, 2]);
+            assert!(q1.equal(&c.forward_q1(&obs, &act)));
+            // Two networks, two initialisations: the twins differ.
+            assert!(!q1.equal(&q2));
+        }
     }
 
     #[test]

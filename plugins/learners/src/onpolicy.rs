@@ -966,11 +966,7 @@ mod tests {
         for row in 0..3 {
             for (k, &vk) in v.iter().enumerate() {
                 let d = cut.rewards[row * 2 + k] - end.rewards[row * 2 + k];
-                let want = if row == 2 {
-                    gamma * f64::from(vk)
-                } else {
-                    0.0
-                };
+                let want = if row == 2 { gamma * f64::from(vk) } else { 0.0 };
                 assert!(
                     (d - want).abs() < 1e-6,
                     "row {row} objective {k}: {d} vs {want}"

@@ -456,10 +456,10 @@ mod tests {
         a.train(&mut bandit_envs(), 1).unwrap();
         assert_eq!(a.core.updates, 1);
         assert!(stores_equal(&[&a.actor_vs], &[&a.actor_target_vs]));
-        let before = a.critic_vs.variables()["q1.l0.weight"].copy();
-        let target_before = a.target_vs.variables()["q1.l0.weight"].copy();
+        let before = a.critic_vs.variables()["q.l0.weight"].copy();
+        let target_before = a.target_vs.variables()["q.l0.weight"].copy();
         assert!(!before.equal(&target_before));
-        assert!(target_before.equal(&a.target_vs.variables()["q1.l0.weight"]));
+        assert!(target_before.equal(&a.target_vs.variables()["q.l0.weight"]));
         // The next update (2) moves the actor and both targets.
         let mut envs = bandit_envs();
         let cfg1 = a.core.s.steps_per_iter;
@@ -468,7 +468,7 @@ mod tests {
         a.core.s.steps_per_iter = cfg1;
         assert_eq!(a.core.updates, 2);
         assert!(!stores_equal(&[&a.actor_vs], &[&a.actor_target_vs]));
-        assert!(!target_before.equal(&a.target_vs.variables()["q1.l0.weight"]));
+        assert!(!target_before.equal(&a.target_vs.variables()["q.l0.weight"]));
     }
 
     #[test]

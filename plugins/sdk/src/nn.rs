@@ -71,6 +71,71 @@ impl Module for Mlp {
     }
 }
 
+/// `k` MLPs of one shape evaluated together (an ensemble, e.g. the twin critics of SAC and
+/// TD3): layer weights `[k, in, out]` and biases `[k, 1, out]` under `path / l{i}`, one batched
+/// matrix product (`baddbmm`) per layer instead of one per network. Half the libtorch calls of
+/// two separate networks, forward, backward and in the optimiser: on small networks the call
+/// overhead, not arithmetic, sets the speed.
+#[derive(Debug)]
+pub struct StackedMlp {
+    layers: Vec<(Tensor, Tensor)>,
+    act: Activation,
+    k: i64,
+}
+
+impl StackedMlp {
+    /// Builds `k` networks `input -> hidden.. -> output` under `path`.
+    pub fn new(
+        path: &nn::Path<'_>,
+        k: usize,
+        input: usize,
+        hidden: &[usize],
+        output: usize,
+        act: Activation,
+    ) -> StackedMlp {
+        let k = k.max(1) as i64;
+        let mut dims = vec![input as i64];
+        dims.extend(hidden.iter().map(|&h| h as i64));
+        dims.push(output as i64);
+        let layers = dims
+            .windows(2)
+            .enumerate()
+            .map(|(i, w)| {
+                let p = path / format!("l{i}");
+                let bound = (1.0 / w[0] as f64).sqrt();
+                let ws = p.var(
+                    "weight",
+                    &[k, w[0], w[1]],
+                    nn::Init::Uniform {
+                        lo: -bound,
+                        up: bound,
+                    },
+                );
+                let bs = p.var("bias", &[k, 1, w[1]], nn::Init::Const(0.0));
+                (ws, bs)
+            })
+            .collect();
+        StackedMlp { layers, act, k }
+    }
+
+    /// The outputs of every network for the same input rows `[B, input]`: `[k, B, output]`.
+    pub fn forward(&self, xs: &Tensor) -> Tensor {
+        let size = xs.size();
+        let mut x = xs.unsqueeze(0).expand([self.k, size[0], size[1]], false);
+        let last = self.layers.len() - 1;
+        for (i, (w, b)) in self.layers.iter().enumerate() {
+            x = b.baddbmm(&x, w, 1.0, 1.0);
+            if i < last {
+                x = match self.act {
+                    Activation::Tanh => x.tanh(),
+                    Activation::Relu => x.relu(),
+                };
+            }
+        }
+        x
+    }
+}
+
 /// Overwrites every variable of `vs` from `rng`, in name order so the result is reproducible:
 /// weights uniform in +-sqrt(1 / fan_in) (PyTorch's default range for linear layers), biases
 /// zero, and the output layers of names listed in `small_out` scaled by `out_scale` (a small
@@ -84,7 +149,9 @@ pub fn seeded_init(vs: &nn::VarStore, rng: &mut SimRng, small_out: &[&str], out_
             let numel: i64 = size.iter().product();
             let vals: Vec<f32> = if name.ends_with("bias") {
                 vec![0.0; numel as usize]
-            } else if size.len() == 2 {
+            } else if size.len() == 2 || size.len() == 3 {
+                // [out, in] for a linear layer, [k, in, out] for a stacked one: fan_in is
+                // size[1] in both.
                 let bound = (1.0 / size[1] as f64).sqrt();
                 let scale = if small_out.iter().any(|p| name.starts_with(p)) {
                     out_scale
@@ -207,8 +274,8 @@ pub fn soft_update(target: &mut nn::VarStore, source: &nn::VarStore, tau: f64) {
     tch::no_grad(|| {
         for (name, mut t) in target.variables() {
             if let Some(s) = src.get(&name) {
-                let v = &t * (1.0 - tau) + s * tau;
-                t.copy_(&v);
+                // t + tau (s - t) = (1 - tau) t + tau s, in one call.
+                let _ = t.lerp_(s, tau);
             }
         }
     });
@@ -284,6 +351,42 @@ mod tests {
         };
         assert_eq!(make(1), make(1));
         assert_ne!(make(1), make(2));
+    }
+
+    #[test]
+    fn stacked_mlp_is_k_separate_networks() {
+        // Network j of the stack gives tanh(x W0_j + b0_j) W1_j + b1_j, as computed by hand
+        // from its own slices of the stacked parameters.
+        let vs = nn::VarStore::new(Device::Cpu);
+        let st = StackedMlp::new(&(vs.root() / "q"), 3, 4, &[5], 2, Activation::Tanh);
+        seeded_init(&vs, &mut SimRng::seed_from_u64(2), &[], 1.0);
+        let vars = vs.variables();
+        tch::no_grad(|| {
+            // Non-zero biases, so that a misplaced bias would show.
+            let _ = vars["q.l0.bias"].shallow_clone().fill_(0.3);
+            let _ = vars["q.l1.bias"].shallow_clone().fill_(-0.2);
+        });
+        let x = matrix(
+            &[0.5, -1.0, 0.25, 2.0, 0.0, 1.0, -0.5, 0.1],
+            2,
+            4,
+            Device::Cpu,
+        );
+        let out = st.forward(&x);
+        assert_eq!(out.size(), vec![3, 2, 2]);
+        for j in 0..3 {
+            let w0 = vars["q.l0.weight"].select(0, j);
+            let b0 = vars["q.l0.bias"].select(0, j);
+            let w1 = vars["q.l1.weight"].select(0, j);
+            let b1 = vars["q.l1.bias"].select(0, j);
+            let want = (x.matmul(&w0) + b0).tanh().matmul(&w1) + b1;
+            let got = out.select(0, j);
+            let diff = (got - want).abs().max().double_value(&[]);
+            assert!(diff < 1e-6, "network {j}: {diff}");
+        }
+        // Initial weights within PyTorch's +-1/sqrt(fan_in), fan_in the layer's input width.
+        assert!(vars["q.l0.weight"].abs().max().double_value(&[]) <= 0.5);
+        assert!(vars["q.l1.weight"].abs().max().double_value(&[]) <= (1.0f64 / 5.0).sqrt());
     }
 
     #[test]

@@ -1,0 +1,387 @@
+//! The evolutionary multi-objective framework (EMODRL; the paper's Algorithms 2 and 3, after
+//! PGMORL, Xu et al. 2020): it turns one learner into a set of non-dominated policies.
+//!
+//! 1. Warm-up: `tasks` (N_p) fresh agents, one per evenly spread weight, each trained
+//!    `warmup_iters` (M_w) iterations, evaluated, and put into the population and the external
+//!    Pareto archive EP.
+//! 2. For `generations` (G) generations: TaskUpdate picks, for each weight w_i, the population
+//!    member with the best (lowest) weighted cost w_i . F, and trains a child of it under w_i for
+//!    `iters_per_generation` iterations (the tasks of a generation run in parallel); the
+//!    population is renewed through PGMORL's performance buffer; every offspring is offered to
+//!    EP. Each generation records EP, the best weighted cost per task, env steps and wall time.
+//! 3. Pareto analysis: k-means on EP's normalised objectives, linear interpolation inside each
+//!    cluster, and the balanced policy (nearest the ideal point after normalisation).
+//!
+//! Objectives F are costs (minimised): for UAV-MEC (f1 total delay in task-s, f2 energy in J),
+//! means over the evaluation episodes; for other environments the negated mean return vector.
+//! Every random draw comes from seeds derived from the cell seed, task and generation, so a run
+//! is reproducible whatever the thread schedule.
+
+use crate::pareto;
+use crate::population::{self, Archive, PerformanceBuffer};
+use mecbench_sdk::{derive_seed, Agent, VecEnv};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+/// The framework's settings (the suite's `framework:` block).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EmoSettings {
+    /// N_p: tasks (weights) per generation.
+    pub tasks: usize,
+    /// M_w: warm-up iterations of each task.
+    pub warmup_iters: usize,
+    /// G: generations after the warm-up.
+    pub generations: usize,
+    /// Iterations of each task per generation.
+    pub iters_per_generation: usize,
+    /// Angular bins of the performance buffer.
+    pub buffer_bins: usize,
+    /// Members kept per bin.
+    pub buffer_size: usize,
+    /// k of the k-means Pareto analysis (at most |EP|).
+    pub clusters: usize,
+    /// Reference point (costs) of the hypervolume and of the performance buffer; derived from
+    /// the warm-up population when absent.
+    pub reference: Option<Vec<f64>>,
+}
+
+/// A policy's evaluation, as the harness computes it.
+#[derive(Clone, Debug, Default)]
+pub struct PolicyEval {
+    /// Cost vector F (minimised).
+    pub objectives: Vec<f64>,
+    /// Mean return vector.
+    pub returns: Vec<f64>,
+    /// Environment steps the evaluation took.
+    pub steps: u64,
+}
+
+/// What the framework needs from the harness.
+pub trait EmoHooks: Sync {
+    /// A fresh agent for `weight`, seeded for `task`.
+    fn new_agent(&self, weight: &[f64], task: usize) -> Result<Box<dyn Agent>, String>;
+    /// The training environments of `task` in `generation` (0: warm-up).
+    fn train_envs(&self, agent: &dyn Agent, generation: usize, task: usize) -> VecEnv;
+    /// Evaluates the deterministic policy.
+    fn evaluate(&self, agent: &mut dyn Agent) -> PolicyEval;
+    /// A progress message.
+    fn progress(&self, msg: String);
+}
+
+/// One member of EP in the results.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrontMember {
+    /// Cost vector F.
+    pub objectives: Vec<f64>,
+    /// Mean return vector.
+    pub returns: Vec<f64>,
+    /// The weight it was trained under.
+    pub weight: Vec<f64>,
+    /// The generation that produced it (0: warm-up).
+    pub generation: usize,
+    /// Where its policy was saved, relative to the results directory.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy: Option<String>,
+}
+
+/// One generation's record: the convergence curves are these, generation by generation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GenerationRecord {
+    /// 0 for the warm-up, then 1..=G.
+    pub generation: usize,
+    /// EP's cost vectors after this generation.
+    pub front: Vec<Vec<f64>>,
+    /// Per task i: w_i . F of the policy trained for it in this generation (lower is better).
+    pub best_weighted_cost: Vec<f64>,
+    /// Hypervolume of EP (against the suite's reference point once the run ends).
+    pub hypervolume: f64,
+    /// Sparsity of EP.
+    pub sparsity: f64,
+    /// Population size after this generation's update (at most bins x size, or N_p after the
+    /// warm-up).
+    pub population: usize,
+    /// Environment steps so far, training and evaluation.
+    pub env_steps: u64,
+    /// Seconds since the start of the cell.
+    pub wall_s: f64,
+}
+
+/// What a framework run produced.
+pub struct EmoOutcome {
+    /// EP's members.
+    pub front: Vec<FrontMember>,
+    /// The per-generation curves.
+    pub generations: Vec<GenerationRecord>,
+    /// k-means cluster of each EP member.
+    pub clusters: Vec<usize>,
+    /// One interpolated polyline per cluster.
+    pub interpolated: Vec<Vec<Vec<f64>>>,
+    /// Index into `front` of the balanced policy.
+    pub balanced: usize,
+    /// The balanced agent.
+    pub balanced_agent: Arc<Mutex<Box<dyn Agent>>>,
+    /// Every EP agent, in `front` order (for saving).
+    pub agents: Vec<Arc<Mutex<Box<dyn Agent>>>>,
+    /// The reference point the run used.
+    pub reference: Vec<f64>,
+    /// Environment steps, training and evaluation.
+    pub env_steps: u64,
+}
+
+type Shared = Arc<Mutex<Box<dyn Agent>>>;
+
+/// A trained and evaluated task.
+struct Trained {
+    agent: Shared,
+    eval: PolicyEval,
+    weight: Vec<f64>,
+    steps: u64,
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn lock(a: &Shared) -> std::sync::MutexGuard<'_, Box<dyn Agent>> {
+    // A poisoned lock means a task panicked; its agent is still whole for reading.
+    a.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Trains `agent` for `iters` iterations on its own environments and evaluates it.
+fn train_task(
+    hooks: &dyn EmoHooks,
+    mut agent: Box<dyn Agent>,
+    weight: Vec<f64>,
+    generation: usize,
+    task: usize,
+    iters: usize,
+) -> Result<Trained, String> {
+    let mut envs = hooks.train_envs(agent.as_ref(), generation, task);
+    if iters > 0 {
+        agent.train(&mut envs, iters).map_err(|e| e.to_string())?;
+    }
+    let eval = hooks.evaluate(agent.as_mut());
+    if let Some(bad) = eval.objectives.iter().find(|x| !x.is_finite()) {
+        return Err(format!(
+            "task {task} of generation {generation}: objective {bad} is not finite"
+        ));
+    }
+    Ok(Trained {
+        steps: envs.steps() + eval.steps,
+        agent: Arc::new(Mutex::new(agent)),
+        eval,
+        weight,
+    })
+}
+
+/// The reference point: the given one, or per objective the worst warm-up cost plus 10% of the
+/// warm-up range (plus 1% of its magnitude, so that a degenerate range still gives a box).
+pub fn derive_reference(given: Option<&[f64]>, points: &[Vec<f64>]) -> Vec<f64> {
+    if let Some(r) = given {
+        return r.to_vec();
+    }
+    let m = points.first().map_or(0, Vec::len);
+    (0..m)
+        .map(|k| {
+            let hi = points.iter().map(|p| p[k]).fold(f64::MIN, f64::max);
+            let lo = points.iter().map(|p| p[k]).fold(f64::MAX, f64::min);
+            hi + 0.1 * (hi - lo) + 0.01 * hi.abs().max(1e-9)
+        })
+        .collect()
+}
+
+/// Hypervolume and sparsity of `front` against `reference`; 0 where undefined.
+pub fn front_metrics(front: &[Vec<f64>], reference: &[f64]) -> (f64, f64) {
+    let hv = pareto::hypervolume(front, reference).unwrap_or(0.0);
+    let sp = pareto::sparsity(front).unwrap_or(0.0);
+    (hv, sp)
+}
+
+/// Runs the framework for `m` objectives with the cell seed `seed`.
+pub fn run(
+    s: &EmoSettings,
+    m: usize,
+    seed: u64,
+    hooks: &dyn EmoHooks,
+) -> Result<EmoOutcome, String> {
+    let start = Instant::now();
+    let weights = population::even_weights(s.tasks.max(1), m);
+    let n = weights.len();
+    let mut env_steps = 0u64;
+
+    // 1. Warm-up.
+    hooks.progress(format!(
+        "warm-up: {n} tasks x {} iterations",
+        s.warmup_iters
+    ));
+    let warm: Vec<Result<Trained, String>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let agent = hooks.new_agent(&weights[i], i)?;
+            train_task(hooks, agent, weights[i].clone(), 0, i, s.warmup_iters)
+        })
+        .collect();
+    let warm: Vec<Trained> = warm.into_iter().collect::<Result<_, _>>()?;
+    env_steps += warm.iter().map(|t| t.steps).sum::<u64>();
+    let warm_points: Vec<Vec<f64>> = warm.iter().map(|t| t.eval.objectives.clone()).collect();
+    let reference = derive_reference(s.reference.as_deref(), &warm_points);
+    let buffer = PerformanceBuffer {
+        bins: s.buffer_bins.max(1),
+        size: s.buffer_size.max(1),
+        reference: reference.clone(),
+    };
+
+    let mut archive: Archive<(Shared, Vec<f64>, Vec<f64>, usize)> = Archive::default();
+    let mut generations = Vec::with_capacity(s.generations + 1);
+    let offer = |archive: &mut Archive<_>, t: &Trained, generation: usize| -> Result<(), String> {
+        archive
+            .insert(
+                t.eval.objectives.clone(),
+                (
+                    t.agent.clone(),
+                    t.eval.returns.clone(),
+                    t.weight.clone(),
+                    generation,
+                ),
+            )
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    };
+    for t in &warm {
+        offer(&mut archive, t, 0)?;
+    }
+    let record = |archive: &Archive<_>,
+                  generation: usize,
+                  tasks: &[Trained],
+                  steps: u64,
+                  population: usize| {
+        let front: Vec<Vec<f64>> = archive.members().iter().map(|(f, _)| f.clone()).collect();
+        let (hypervolume, sparsity) = front_metrics(&front, &reference);
+        GenerationRecord {
+            generation,
+            best_weighted_cost: tasks
+                .iter()
+                .map(|t| dot(&t.weight, &t.eval.objectives))
+                .collect(),
+            front,
+            hypervolume,
+            sparsity,
+            population,
+            env_steps: steps,
+            wall_s: start.elapsed().as_secs_f64(),
+        }
+    };
+    generations.push(record(&archive, 0, &warm, env_steps, warm.len()));
+    let mut population: Vec<Trained> = warm;
+
+    // 2. Generations.
+    for g in 1..=s.generations {
+        hooks.progress(format!(
+            "generation {g}/{}: EP {} policies, hypervolume {:.4e}",
+            s.generations,
+            archive.len(),
+            generations.last().map_or(0.0, |r| r.hypervolume)
+        ));
+        let pop_f: Vec<Vec<f64>> = population
+            .iter()
+            .map(|t| t.eval.objectives.clone())
+            .collect();
+        let parents: Vec<usize> = weights
+            .iter()
+            .map(|w| population::select_for_weight(&pop_f, w).unwrap_or(0))
+            .collect();
+        let offspring: Vec<Result<Trained, String>> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let child_seed = derive_seed(seed, "child", (g * n + i) as u64);
+                let child = lock(&population[parents[i]].agent)
+                    .child(&weights[i], child_seed)
+                    .map_err(|e| e.to_string())?;
+                train_task(
+                    hooks,
+                    child,
+                    weights[i].clone(),
+                    g,
+                    i,
+                    s.iters_per_generation,
+                )
+            })
+            .collect();
+        let offspring: Vec<Trained> = offspring.into_iter().collect::<Result<_, _>>()?;
+        env_steps += offspring.iter().map(|t| t.steps).sum::<u64>();
+        for t in &offspring {
+            offer(&mut archive, t, g)?;
+        }
+        let mut gen_record = record(&archive, g, &offspring, env_steps, 0);
+        // Population update: old members and offspring through the performance buffer.
+        let mut candidates: Vec<Trained> = population;
+        candidates.extend(offspring);
+        let cand_f: Vec<Vec<f64>> = candidates
+            .iter()
+            .map(|t| t.eval.objectives.clone())
+            .collect();
+        let keep = buffer.select(&cand_f);
+        population = candidates
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| keep.contains(i))
+            .map(|(_, t)| t)
+            .collect();
+        gen_record.population = population.len();
+        generations.push(gen_record);
+    }
+
+    // 3. Pareto analysis.
+    let members = archive.members();
+    let points: Vec<Vec<f64>> = members.iter().map(|(f, _)| f.clone()).collect();
+    let normalised = population::normalise(&points);
+    let k = s.clusters.clamp(1, points.len().max(1));
+    let km = population::kmeans(&normalised, k, derive_seed(seed, "kmeans", 0), 100);
+    let interpolated = population::interpolate(&points, &km.assignments, 10);
+    let balanced = population::balanced(&points).unwrap_or(0);
+    let front = members
+        .iter()
+        .map(|(f, (_, returns, weight, generation))| FrontMember {
+            objectives: f.clone(),
+            returns: returns.clone(),
+            weight: weight.clone(),
+            generation: *generation,
+            policy: None,
+        })
+        .collect();
+    let agents: Vec<Shared> = members.iter().map(|(_, (a, ..))| a.clone()).collect();
+    Ok(EmoOutcome {
+        front,
+        generations,
+        clusters: km.assignments,
+        interpolated,
+        balanced,
+        balanced_agent: agents[balanced].clone(),
+        agents,
+        reference,
+        env_steps,
+    })
+}
+
+/// Saves every EP policy of `outcome` under `dir/ep-<k>`, filling in `policy` with the path
+/// relative to `relative_to`.
+pub fn save_front(
+    outcome: &mut EmoOutcome,
+    dir: &std::path::Path,
+    relative_to: &std::path::Path,
+) -> Result<(), String> {
+    for (k, (member, agent)) in outcome.front.iter_mut().zip(&outcome.agents).enumerate() {
+        let d: PathBuf = dir.join(format!("ep-{k}"));
+        lock(agent).save(&d).map_err(|e| e.to_string())?;
+        member.policy = Some(
+            d.strip_prefix(relative_to)
+                .unwrap_or(&d)
+                .display()
+                .to_string(),
+        );
+    }
+    Ok(())
+}
