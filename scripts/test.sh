@@ -6,3 +6,8 @@ bash scripts/setup.sh
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --release -- -D warnings
 cargo test --workspace --release
+# Regression check: the smoke suite against its committed baseline (baselines/smoke.json).
+smoke_dir="$(mktemp -d)"
+trap 'rm -rf "$smoke_dir"' EXIT
+cargo run --release --quiet --bin bench -- run benchmarks/smoke.yaml --out "$smoke_dir/run" --quiet >/dev/null
+cargo run --release --quiet --bin bench -- compare "$smoke_dir/run" baselines/smoke.json

@@ -3,6 +3,7 @@
 //! expands the matrix of methods x seeds, runs every cell in parallel and reports the objectives
 //! (total task delay f1 and UAV energy f2).
 
+pub mod compare;
 pub mod emo;
 pub mod envinfo;
 pub mod exit;

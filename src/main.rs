@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use mecbench::{envinfo, exit, runner, suite};
+use mecbench::{compare, envinfo, exit, runner, suite};
 use mecbench_sdk::registry::{default_params, plugins_of, PluginKind};
 use std::path::PathBuf;
 
@@ -44,6 +44,25 @@ enum Command {
         /// No progress bars.
         #[arg(long)]
         quiet: bool,
+        /// After the run, write its summary as a baseline file for `bench compare` (not written
+        /// when a cell failed).
+        #[arg(long, value_name = "FILE")]
+        save_baseline: Option<PathBuf>,
+    },
+    /// Compare a results directory's summary with a baseline file, metric by metric. Exit 1
+    /// when a metric is worse beyond its tolerance or a baseline method is missing.
+    Compare {
+        /// The results directory (its summary.json is read).
+        dir: PathBuf,
+        /// The baseline file (written by `bench run --save-baseline`).
+        baseline: PathBuf,
+        /// A metric's tolerance, repeatable: it fails when it moves the bad way by more than
+        /// max(REL * |baseline|, ABS) (default 0.01,1e-9 for every metric).
+        #[arg(long = "tolerance", value_name = "METRIC=REL,ABS")]
+        tolerance: Vec<String>,
+        /// Tolerate methods (and metrics) of the baseline that the run lacks.
+        #[arg(long)]
+        lenient: bool,
     },
     /// Pareto metrics of a front in a CSV file (every objective a cost): the non-dominated
     /// points, hypervolume, sparsity, cardinality and expected utility.
@@ -75,6 +94,57 @@ impl std::error::Error for BadInput {}
 
 fn load(path: &std::path::Path) -> anyhow::Result<suite::LoadedSuite> {
     suite::load(path).map_err(|e| BadInput(e.to_string()).into())
+}
+
+/// A compare error as exit 2 (bad input) or 1 (an I/O failure).
+fn compare_err(e: compare::CompareError) -> anyhow::Error {
+    if e.is_bad_input() {
+        BadInput(e.to_string()).into()
+    } else {
+        e.into()
+    }
+}
+
+/// Checks, before a run, that `--save-baseline FILE` can be written: its folder exists and it
+/// is not a folder itself.
+fn check_baseline_path(path: &std::path::Path) -> Result<(), BadInput> {
+    if path.is_dir() {
+        return Err(BadInput(format!(
+            "--save-baseline {}: is a directory",
+            path.display()
+        )));
+    }
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() && !p.is_dir() => Err(BadInput(format!(
+            "--save-baseline {}: the folder {} does not exist",
+            path.display(),
+            p.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// `bench compare`: the report, and whether the run passed.
+fn compare_cmd(
+    dir: &std::path::Path,
+    baseline: &std::path::Path,
+    tolerance: &[String],
+    lenient: bool,
+) -> anyhow::Result<(String, bool)> {
+    let tol = compare::Tolerances::parse(tolerance).map_err(compare_err)?;
+    let base = compare::read_baseline(baseline).map_err(compare_err)?;
+    let run = compare::read_summary(dir).map_err(compare_err)?;
+    let c = compare::compare(&base.summary, &run, &tol, lenient);
+    let mut out = format!(
+        "# compare: {}\n\nrun: {}\nbaseline: {} (commit {}, created {})\n\n",
+        run.suite,
+        dir.join("summary.json").display(),
+        baseline.display(),
+        base.git_commit.as_deref().unwrap_or("unknown"),
+        base.created_utc
+    );
+    out.push_str(&c.to_markdown());
+    Ok((out, c.passed()))
 }
 
 fn list() -> String {
@@ -229,6 +299,7 @@ fn real_main() -> anyhow::Result<i32> {
             jobs,
             resume,
             quiet,
+            save_baseline,
         } => {
             let path = match (&suite, &out) {
                 (Some(p), _) => p.clone(),
@@ -242,6 +313,9 @@ fn real_main() -> anyhow::Result<i32> {
             };
             if jobs == Some(0) {
                 return Err(BadInput("--jobs must be at least 1".into()).into());
+            }
+            if let Some(b) = &save_baseline {
+                check_baseline_path(b)?;
             }
             let s = load(&path)?;
             let opts = runner::RunOptions {
@@ -274,11 +348,38 @@ fn real_main() -> anyhow::Result<i32> {
                     r.error.as_deref().unwrap_or("")
                 );
             }
+            if let Some(b) = &save_baseline {
+                if outcome.failed > 0 {
+                    eprintln!(
+                        "not writing the baseline {}: {} cell(s) failed",
+                        b.display(),
+                        outcome.failed
+                    );
+                } else {
+                    let base = compare::Baseline::new(
+                        outcome.summary.clone(),
+                        compare::run_git_commit(&outcome.dir),
+                    );
+                    compare::write_baseline(b, &base).context("writing the baseline")?;
+                    println!("baseline written to {}", b.display());
+                }
+            }
             Ok(if outcome.failed > 0 {
                 exit::CELL_FAILED
             } else {
                 exit::OK
             })
+        }
+        Command::Compare {
+            dir,
+            baseline,
+            tolerance,
+            lenient,
+        } => {
+            let (report, passed) = compare_cmd(&dir, &baseline, &tolerance, lenient)?;
+            print!("{report}");
+            // 1: a regression (a metric worse beyond its tolerance, or a method missing).
+            Ok(if passed { exit::OK } else { exit::CELL_FAILED })
         }
         Command::Front {
             file,

@@ -1,0 +1,891 @@
+//! Baselines and regression checks: a run's summary saved as a baseline file, and the comparison
+//! of a later run's summary against it, metric by metric, within tolerances.
+//!
+//! A baseline is `{"format": "mecbench-baseline/1", "suite", "git_commit", "created_utc",
+//! "summary"}`, where `summary` is the run's [`Summary`] as in `summary.json`.
+
+use crate::report::METRICS;
+use crate::results::{write_atomic, ResultsError, Summary};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// The format tag of a baseline file.
+pub const BASELINE_FORMAT: &str = "mecbench-baseline/1";
+
+/// The tolerance of every metric not given one: 1% of the baseline, at least 1e-9.
+pub const DEFAULT_TOLERANCE: Tolerance = Tolerance {
+    rel: 0.01,
+    abs: 1e-9,
+};
+
+/// An error of reading, checking or writing a baseline, a summary or a tolerance.
+#[derive(Debug, Error)]
+pub enum CompareError {
+    /// A file could not be read.
+    #[error("{path}: cannot read: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The results directory has no `summary.json`.
+    #[error("{dir}: no summary.json here (is it a results directory of `bench run`?)")]
+    NoSummary {
+        /// The directory.
+        dir: PathBuf,
+    },
+    /// A file is not JSON.
+    #[error("{path}:{line}:{column}: not valid JSON: {message}")]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// Line of the error (1-based).
+        line: usize,
+        /// Column of the error (1-based; 0 at the end of a line).
+        column: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A file is JSON but not of the expected shape.
+    #[error("{}", render_invalid(.path, .what, .location, .key, .message))]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// What it should be: "baseline" or "summary".
+        what: &'static str,
+        /// Line and column of the offending value, where known.
+        location: Option<(usize, usize)>,
+        /// The key path of the offending value (`summary.methods[0].seeds_ok`), where known.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A `--tolerance` flag is malformed or names an unknown metric.
+    #[error("--tolerance {spec:?}: {message}")]
+    Tolerance {
+        /// The flag's value.
+        spec: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The baseline could not be written.
+    #[error(transparent)]
+    Write(#[from] ResultsError),
+}
+
+impl CompareError {
+    /// Whether the error is the user's input (a file or a flag), not a run-time failure.
+    pub fn is_bad_input(&self) -> bool {
+        !matches!(self, CompareError::Write(_))
+    }
+}
+
+fn render_invalid(
+    path: &Path,
+    what: &str,
+    location: &Option<(usize, usize)>,
+    key: &str,
+    message: &str,
+) -> String {
+    let pos = match location {
+        Some((l, c)) => format!("{}:{l}:{c}", path.display()),
+        None => path.display().to_string(),
+    };
+    if key.is_empty() || key == "." {
+        format!("{pos}: not a mecbench {what}: {message}")
+    } else {
+        format!("{pos}: not a mecbench {what}: key `{key}`: {message}")
+    }
+}
+
+/// serde_json's message without its trailing " at line L column C".
+fn strip_position(msg: &str) -> String {
+    if let Some((head, tail)) = msg.rsplit_once(" at line ") {
+        if let Some((l, c)) = tail.split_once(" column ") {
+            let digits = |t: &str| !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit());
+            if digits(l) && digits(c) {
+                return head.to_string();
+            }
+        }
+    }
+    msg.to_string()
+}
+
+/// A baseline file: a run's summary and where it came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Baseline {
+    /// Always [`BASELINE_FORMAT`].
+    pub format: String,
+    /// The suite's name.
+    pub suite: String,
+    /// The git commit of the harness that made the run (`null` when unknown).
+    pub git_commit: Option<String>,
+    /// When the baseline was written (UTC, `YYYYMMDDTHHMMSSZ`).
+    pub created_utc: String,
+    /// The run's summary, as in its `summary.json`.
+    pub summary: Summary,
+}
+
+impl Baseline {
+    /// A baseline of `summary`, stamped now.
+    pub fn new(summary: Summary, git_commit: Option<String>) -> Baseline {
+        Baseline {
+            format: BASELINE_FORMAT.to_string(),
+            suite: summary.suite.clone(),
+            git_commit,
+            created_utc: crate::runner::utc_timestamp(),
+            summary,
+        }
+    }
+}
+
+/// The git commit recorded in a results directory's `suite.resolved.yaml` (its provenance), if
+/// any.
+pub fn run_git_commit(dir: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(dir.join("suite.resolved.yaml")).ok()?;
+    let v: serde_yaml::Value = serde_yaml::from_str(&text).ok()?;
+    v.get("provenance")?
+        .get("git_commit")?
+        .as_str()
+        .map(str::to_string)
+}
+
+/// Writes `baseline` to `path` as pretty JSON, atomically.
+pub fn write_baseline(path: &Path, baseline: &Baseline) -> Result<(), CompareError> {
+    let json = serde_json::to_string_pretty(baseline).map_err(|e| ResultsError {
+        path: path.to_path_buf(),
+        source: e.into(),
+    })? + "\n";
+    Ok(write_atomic(path, json.as_bytes())?)
+}
+
+fn read_text(path: &Path) -> Result<String, CompareError> {
+    std::fs::read_to_string(path).map_err(|source| CompareError::Read {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn parse_json(path: &Path, text: &str) -> Result<serde_json::Value, CompareError> {
+    serde_json::from_str(text).map_err(|e| CompareError::Json {
+        path: path.to_path_buf(),
+        line: e.line(),
+        column: e.column(),
+        message: strip_position(&e.to_string()),
+    })
+}
+
+/// Deserialises `text` (already known to be JSON) as a `T`, naming the offending key.
+fn parse_as<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    what: &'static str,
+    text: &str,
+) -> Result<T, CompareError> {
+    let mut de = serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let key = e.path().to_string();
+        let inner = e.into_inner();
+        CompareError::Invalid {
+            path: path.to_path_buf(),
+            what,
+            location: (inner.line() > 0).then(|| (inner.line(), inner.column())),
+            key,
+            message: strip_position(&inner.to_string()),
+        }
+    })
+}
+
+/// Parses baseline text; `path` names it in errors.
+pub fn parse_baseline(path: &Path, text: &str) -> Result<Baseline, CompareError> {
+    let value = parse_json(path, text)?;
+    let invalid = |message: String| CompareError::Invalid {
+        path: path.to_path_buf(),
+        what: "baseline",
+        location: None,
+        key: String::new(),
+        message,
+    };
+    let Some(obj) = value.as_object() else {
+        return Err(invalid("expected a JSON object".into()));
+    };
+    match obj.get("format") {
+        None => {
+            return Err(invalid(format!(
+                "no `format` field (expected {BASELINE_FORMAT:?})"
+            )))
+        }
+        Some(serde_json::Value::String(s)) if s == BASELINE_FORMAT => {}
+        Some(other) => {
+            return Err(invalid(format!(
+                "format is {other}, expected {BASELINE_FORMAT:?}"
+            )))
+        }
+    }
+    parse_as(path, "baseline", text)
+}
+
+/// Reads and checks the baseline file at `path`.
+pub fn read_baseline(path: &Path) -> Result<Baseline, CompareError> {
+    let text = read_text(path)?;
+    parse_baseline(path, &text)
+}
+
+/// Reads `dir/summary.json`.
+pub fn read_summary(dir: &Path) -> Result<Summary, CompareError> {
+    let path = dir.join("summary.json");
+    if !path.exists() {
+        return Err(CompareError::NoSummary {
+            dir: dir.to_path_buf(),
+        });
+    }
+    let text = read_text(&path)?;
+    parse_json(&path, &text)?;
+    parse_as(&path, "summary", &text)
+}
+
+/// Which way a metric improves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Goal {
+    /// Lower is better (costs).
+    Lower,
+    /// Higher is better.
+    Higher,
+    /// Shown but never checked: machine-dependent or not a quality of the method.
+    Unchecked,
+}
+
+impl Goal {
+    /// The goal of the metric `key`: `steps_per_s` (machine-dependent),
+    /// `weighted_return_before` (the untrained policy) and unknown keys are unchecked.
+    pub fn of(key: &str) -> Goal {
+        match key {
+            "f1_task_s" | "f2_j" | "mean_task_delay_s" | "unfinished" | "penalised_slots"
+            | "sparsity" => Goal::Lower,
+            "completed" | "weighted_return" | "hypervolume" | "front_size" => Goal::Higher,
+            _ => Goal::Unchecked,
+        }
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            Goal::Lower => "lower",
+            Goal::Higher => "higher",
+            Goal::Unchecked => "-",
+        }
+    }
+}
+
+/// How far a metric may move in its bad direction: `max(rel * |baseline|, abs)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tolerance {
+    /// Relative to the baseline's magnitude (0.01 = 1%).
+    pub rel: f64,
+    /// Absolute, in the metric's unit.
+    pub abs: f64,
+}
+
+impl Tolerance {
+    /// The allowed move for a baseline value `b`.
+    pub fn allowed(&self, b: f64) -> f64 {
+        (self.rel * b.abs()).max(self.abs)
+    }
+}
+
+/// The tolerance of each metric: [`DEFAULT_TOLERANCE`] unless overridden by key.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Tolerances {
+    /// Per-metric overrides.
+    pub per_metric: BTreeMap<String, Tolerance>,
+}
+
+impl Tolerances {
+    /// Parses `--tolerance METRIC=REL,ABS` flags. The metric must be a checked key of
+    /// [`METRICS`]; REL and ABS finite and non-negative; each metric at most once.
+    pub fn parse(specs: &[String]) -> Result<Tolerances, CompareError> {
+        let mut per_metric = BTreeMap::new();
+        for spec in specs {
+            let err = |message: String| CompareError::Tolerance {
+                spec: spec.clone(),
+                message,
+            };
+            let syntax = || err("expected METRIC=REL,ABS, e.g. hypervolume=0.05,0".into());
+            let (key, values) = spec.split_once('=').ok_or_else(syntax)?;
+            let key = key.trim();
+            let (rel, abs) = values.split_once(',').ok_or_else(syntax)?;
+            let number = |name: &str, text: &str| -> Result<f64, CompareError> {
+                match text.trim().parse::<f64>() {
+                    Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+                    _ => Err(err(format!(
+                        "{name} {:?} is not a finite non-negative number",
+                        text.trim()
+                    ))),
+                }
+            };
+            let tol = Tolerance {
+                rel: number("REL", rel)?,
+                abs: number("ABS", abs)?,
+            };
+            if !METRICS.iter().any(|m| m.key == key) {
+                let known: Vec<&str> = METRICS
+                    .iter()
+                    .map(|m| m.key)
+                    .filter(|k| Goal::of(k) != Goal::Unchecked)
+                    .collect();
+                return Err(err(format!(
+                    "unknown metric `{key}` (known: {})",
+                    known.join(", ")
+                )));
+            }
+            if Goal::of(key) == Goal::Unchecked {
+                return Err(err(format!(
+                    "`{key}` is never checked (machine-dependent or not a quality of the method)"
+                )));
+            }
+            if per_metric.insert(key.to_string(), tol).is_some() {
+                return Err(err(format!("`{key}` is given a tolerance twice")));
+            }
+        }
+        Ok(Tolerances { per_metric })
+    }
+
+    /// The tolerance of metric `key`.
+    pub fn get(&self, key: &str) -> Tolerance {
+        self.per_metric
+            .get(key)
+            .copied()
+            .unwrap_or(DEFAULT_TOLERANCE)
+    }
+}
+
+/// The verdict on one metric of one method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Within the tolerance.
+    Ok,
+    /// Better than the baseline by more than the tolerance.
+    Better,
+    /// Worse than the baseline by more than the tolerance.
+    Worse,
+    /// Not checked ([`Goal::Unchecked`]).
+    Unchecked,
+}
+
+impl Verdict {
+    fn label(self) -> &'static str {
+        match self {
+            Verdict::Ok => "ok",
+            Verdict::Better => "better",
+            Verdict::Worse => "WORSE",
+            Verdict::Unchecked => "not checked",
+        }
+    }
+}
+
+/// The verdict on a move from `baseline` to `run` of a metric with `goal`.
+pub fn judge(goal: Goal, baseline: f64, run: f64, tol: Tolerance) -> Verdict {
+    let change = run - baseline;
+    let bad = match goal {
+        Goal::Lower => change,
+        Goal::Higher => -change,
+        Goal::Unchecked => return Verdict::Unchecked,
+    };
+    let allowed = tol.allowed(baseline);
+    if bad.is_nan() || bad > allowed {
+        Verdict::Worse
+    } else if -bad > allowed {
+        Verdict::Better
+    } else {
+        Verdict::Ok
+    }
+}
+
+/// One (method, metric) present in both the baseline and the run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Row {
+    /// The method.
+    pub method: String,
+    /// The metric key.
+    pub metric: String,
+    /// Which way it improves.
+    pub goal: Goal,
+    /// The baseline's mean.
+    pub baseline: f64,
+    /// The run's mean.
+    pub run: f64,
+    /// Its tolerance.
+    pub tolerance: Tolerance,
+    /// The verdict.
+    pub verdict: Verdict,
+}
+
+/// The comparison of a run's summary with a baseline's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Comparison {
+    /// The baseline's suite.
+    pub baseline_suite: String,
+    /// The run's suite.
+    pub run_suite: String,
+    /// One row per (method, metric) in both, in baseline method order and table metric order.
+    pub rows: Vec<Row>,
+    /// Methods of the baseline that the run lacks.
+    pub missing_methods: Vec<String>,
+    /// Methods of the run that the baseline lacks.
+    pub new_methods: Vec<String>,
+    /// Checked metrics that a method has in the baseline but not in the run: (method, metric).
+    pub missing_metrics: Vec<(String, String)>,
+    /// Other differences, for information: seed counts, metrics new in the run.
+    pub notes: Vec<String>,
+    /// Whether missing methods and metrics are tolerated.
+    pub lenient: bool,
+}
+
+/// The position of `key` in the table order ([`METRICS`]), unknown keys after.
+fn metric_rank(key: &str) -> usize {
+    METRICS
+        .iter()
+        .position(|m| m.key == key)
+        .unwrap_or(METRICS.len())
+}
+
+/// Compares `run` with `baseline`; `lenient` tolerates methods and metrics missing from the run.
+pub fn compare(baseline: &Summary, run: &Summary, tol: &Tolerances, lenient: bool) -> Comparison {
+    let mut rows = Vec::new();
+    let mut missing_methods = Vec::new();
+    let mut missing_metrics = Vec::new();
+    let mut notes = Vec::new();
+    for b in &baseline.methods {
+        let Some(r) = run.methods.iter().find(|r| r.method == b.method) else {
+            missing_methods.push(b.method.clone());
+            continue;
+        };
+        if (b.seeds_ok, b.seeds_failed) != (r.seeds_ok, r.seeds_failed) {
+            notes.push(format!(
+                "{}: seeds ok/failed {}/{} in the baseline, {}/{} in the run",
+                b.method, b.seeds_ok, b.seeds_failed, r.seeds_ok, r.seeds_failed
+            ));
+        }
+        let mut keys: Vec<&String> = b.metrics.keys().collect();
+        keys.sort_by_key(|k| (metric_rank(k), k.as_str()));
+        for key in keys {
+            let goal = Goal::of(key);
+            let Some(cur) = r.metrics.get(key) else {
+                if goal == Goal::Unchecked {
+                    notes.push(format!("{}: `{key}` is not in the run", b.method));
+                } else {
+                    missing_metrics.push((b.method.clone(), key.clone()));
+                }
+                continue;
+            };
+            let base = b.metrics[key].mean;
+            let tolerance = tol.get(key);
+            rows.push(Row {
+                method: b.method.clone(),
+                metric: key.clone(),
+                goal,
+                baseline: base,
+                run: cur.mean,
+                tolerance,
+                verdict: judge(goal, base, cur.mean, tolerance),
+            });
+        }
+        for key in r.metrics.keys().filter(|k| !b.metrics.contains_key(*k)) {
+            notes.push(format!(
+                "{}: `{key}` is new in the run (not in the baseline)",
+                b.method
+            ));
+        }
+    }
+    let new_methods = run
+        .methods
+        .iter()
+        .filter(|r| !baseline.methods.iter().any(|b| b.method == r.method))
+        .map(|r| r.method.clone())
+        .collect();
+    Comparison {
+        baseline_suite: baseline.suite.clone(),
+        run_suite: run.suite.clone(),
+        rows,
+        missing_methods,
+        new_methods,
+        missing_metrics,
+        notes,
+        lenient,
+    }
+}
+
+/// A number for the table: about 6 significant digits, scientific notation for very large or
+/// small magnitudes.
+pub fn fmt_num(x: f64) -> String {
+    if x == 0.0 {
+        return "0".into();
+    }
+    if !x.is_finite() {
+        return format!("{x}");
+    }
+    let mag = x.abs();
+    if !(1e-3..1e6).contains(&mag) {
+        let s = format!("{x:.4e}");
+        return match s.split_once('e') {
+            Some((m, e)) if m.contains('.') => {
+                format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+            }
+            _ => s,
+        };
+    }
+    let decimals = (5 - mag.log10().floor() as i32).clamp(0, 8) as usize;
+    let s = format!("{x:.decimals$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+fn fmt_signed(x: f64) -> String {
+    if x > 0.0 {
+        format!("+{}", fmt_num(x))
+    } else {
+        fmt_num(x)
+    }
+}
+
+fn fmt_percent(change: f64, baseline: f64) -> String {
+    if change == 0.0 {
+        "0%".into()
+    } else if baseline == 0.0 {
+        "-".into()
+    } else {
+        format!("{:+.2}%", 100.0 * change / baseline.abs())
+    }
+}
+
+fn fmt_tolerance(row: &Row) -> String {
+    if row.goal == Goal::Unchecked {
+        return "-".into();
+    }
+    let t = row.tolerance;
+    let allowed = t.allowed(row.baseline);
+    if t.rel * row.baseline.abs() >= t.abs {
+        format!("±{} ({}%)", fmt_num(allowed), fmt_num(100.0 * t.rel))
+    } else {
+        format!("±{} (abs)", fmt_num(allowed))
+    }
+}
+
+fn cell(s: &str) -> String {
+    s.replace('|', "\\|")
+}
+
+fn list(names: &[String]) -> String {
+    if names.is_empty() {
+        "none".into()
+    } else {
+        names
+            .iter()
+            .map(|n| format!("`{n}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+impl Comparison {
+    /// Rows judged WORSE.
+    pub fn worse(&self) -> usize {
+        self.rows
+            .iter()
+            .filter(|r| r.verdict == Verdict::Worse)
+            .count()
+    }
+
+    /// Whether the run passes: nothing WORSE and, unless lenient, nothing missing.
+    pub fn passed(&self) -> bool {
+        self.worse() == 0
+            && (self.lenient
+                || (self.missing_methods.is_empty() && self.missing_metrics.is_empty()))
+    }
+
+    /// The markdown report: the table, the missing and new methods, notes and the result line.
+    pub fn to_markdown(&self) -> String {
+        let mut out = String::new();
+        if self.baseline_suite != self.run_suite {
+            out.push_str(&format!(
+                "note: the baseline is of suite `{}`, the run of suite `{}`\n\n",
+                self.baseline_suite, self.run_suite
+            ));
+        }
+        out.push_str(
+            "| method | metric | goal | baseline | run | change | change % | tolerance | verdict |\n",
+        );
+        out.push_str("|---|---|---|---:|---:|---:|---:|---:|---|\n");
+        for r in &self.rows {
+            let change = r.run - r.baseline;
+            out.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                cell(&r.method),
+                r.metric,
+                r.goal.label(),
+                fmt_num(r.baseline),
+                fmt_num(r.run),
+                fmt_signed(change),
+                fmt_percent(change, r.baseline),
+                fmt_tolerance(r),
+                r.verdict.label()
+            ));
+        }
+        out.push_str(&format!(
+            "\nmethods missing from the run: {}\n",
+            list(&self.missing_methods)
+        ));
+        out.push_str(&format!(
+            "methods new in the run: {}\n",
+            list(&self.new_methods)
+        ));
+        if !self.missing_metrics.is_empty() {
+            let m: Vec<String> = self
+                .missing_metrics
+                .iter()
+                .map(|(method, key)| format!("{method}: {key}"))
+                .collect();
+            out.push_str(&format!("metrics missing from the run: {}\n", m.join(", ")));
+        }
+        for n in &self.notes {
+            out.push_str(&format!("note: {n}\n"));
+        }
+        let better = self
+            .rows
+            .iter()
+            .filter(|r| r.verdict == Verdict::Better)
+            .count();
+        let missing = self.missing_methods.len() + self.missing_metrics.len();
+        let mut why = vec![
+            format!("{} WORSE", self.worse()),
+            format!("{better} better"),
+        ];
+        if missing > 0 {
+            why.push(format!(
+                "{} method(s) and {} metric(s) missing{}",
+                self.missing_methods.len(),
+                self.missing_metrics.len(),
+                if self.lenient {
+                    " (tolerated: --lenient)"
+                } else {
+                    ""
+                }
+            ));
+        }
+        out.push_str(&format!(
+            "\nresult: {} ({} of {} rows checked; {})\n",
+            if self.passed() { "PASS" } else { "FAIL" },
+            self.rows
+                .iter()
+                .filter(|r| r.verdict != Verdict::Unchecked)
+                .count(),
+            self.rows.len(),
+            why.join(", ")
+        ));
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::results::MethodSummary;
+    use crate::stats::Estimate;
+
+    fn est(mean: f64) -> Estimate {
+        Estimate {
+            mean,
+            ci95: None,
+            n: 1,
+        }
+    }
+
+    fn summary(methods: &[(&str, &[(&str, f64)])]) -> Summary {
+        Summary {
+            suite: "t".into(),
+            methods: methods
+                .iter()
+                .map(|(name, ms)| MethodSummary {
+                    method: name.to_string(),
+                    seeds_ok: 1,
+                    seeds_failed: 0,
+                    metrics: ms.iter().map(|(k, v)| (k.to_string(), est(*v))).collect(),
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn every_table_metric_has_a_deliberate_goal() {
+        for m in METRICS {
+            let expected_unchecked = matches!(m.key, "steps_per_s" | "weighted_return_before");
+            assert_eq!(
+                Goal::of(m.key) == Goal::Unchecked,
+                expected_unchecked,
+                "{}",
+                m.key
+            );
+        }
+        assert_eq!(Goal::of("something_new"), Goal::Unchecked);
+    }
+
+    #[test]
+    fn verdicts_follow_direction_and_tolerance() {
+        let t = Tolerance {
+            rel: 0.05,
+            abs: 0.0,
+        };
+        // Higher is better: 10% down is worse, 3% down ok, 10% up better.
+        assert_eq!(judge(Goal::Higher, 100.0, 90.0, t), Verdict::Worse);
+        assert_eq!(judge(Goal::Higher, 100.0, 97.0, t), Verdict::Ok);
+        assert_eq!(judge(Goal::Higher, 100.0, 110.0, t), Verdict::Better);
+        // Lower is better: the other way round.
+        assert_eq!(judge(Goal::Lower, 100.0, 110.0, t), Verdict::Worse);
+        assert_eq!(judge(Goal::Lower, 100.0, 90.0, t), Verdict::Better);
+        // Exactly at the tolerance is ok; negative baselines use the magnitude.
+        assert_eq!(judge(Goal::Lower, 100.0, 105.0, t), Verdict::Ok);
+        assert_eq!(judge(Goal::Higher, -20.0, -20.5, t), Verdict::Ok);
+        assert_eq!(judge(Goal::Higher, -20.0, -21.5, t), Verdict::Worse);
+        // A zero baseline falls back to the absolute tolerance.
+        let d = DEFAULT_TOLERANCE;
+        assert_eq!(judge(Goal::Lower, 0.0, 0.0, d), Verdict::Ok);
+        assert_eq!(judge(Goal::Lower, 0.0, 1e-6, d), Verdict::Worse);
+        // Unchecked metrics never fail.
+        assert_eq!(judge(Goal::Unchecked, 1e6, 1.0, d), Verdict::Unchecked);
+        assert_eq!(judge(Goal::Higher, 1.0, f64::NAN, d), Verdict::Worse);
+    }
+
+    #[test]
+    fn tolerance_flags() {
+        let ok = Tolerances::parse(&["hypervolume=0.05,0".into(), " f2_j = 0.1 , 2 ".into()])
+            .expect("valid");
+        assert_eq!(
+            ok.get("hypervolume"),
+            Tolerance {
+                rel: 0.05,
+                abs: 0.0
+            }
+        );
+        assert_eq!(ok.get("f2_j"), Tolerance { rel: 0.1, abs: 2.0 });
+        assert_eq!(ok.get("f1_task_s"), DEFAULT_TOLERANCE);
+        for (bad, needle) in [
+            ("hypervolume", "METRIC=REL,ABS"),
+            ("hypervolume=0.05", "METRIC=REL,ABS"),
+            ("hypervolume=x,0", "REL \"x\""),
+            ("hypervolume=0.1,-1", "ABS \"-1\""),
+            ("hypervolume=0.1,inf", "ABS \"inf\""),
+            ("hypervolum=0.1,0", "unknown metric `hypervolum`"),
+            ("steps_per_s=0.1,0", "never checked"),
+        ] {
+            let e = Tolerances::parse(&[bad.into()]).expect_err(bad).to_string();
+            assert!(e.starts_with("--tolerance ") && e.contains(needle), "{e}");
+        }
+        let twice = Tolerances::parse(&["f2_j=0.1,0".into(), "f2_j=0.2,0".into()])
+            .expect_err("twice")
+            .to_string();
+        assert!(twice.contains("twice"), "{twice}");
+    }
+
+    #[test]
+    fn missing_and_new_methods() {
+        let base = summary(&[
+            ("a", &[("hypervolume", 10.0), ("steps_per_s", 1000.0)]),
+            ("gone", &[("f1_task_s", 1.0)]),
+        ]);
+        let run = summary(&[
+            ("a", &[("hypervolume", 10.0), ("steps_per_s", 10.0)]),
+            ("fresh", &[("f1_task_s", 1.0)]),
+        ]);
+        let c = compare(&base, &run, &Tolerances::default(), false);
+        assert_eq!(c.rows.len(), 2);
+        // Table order: steps_per_s comes before hypervolume.
+        assert_eq!(c.rows[0].metric, "steps_per_s");
+        assert_eq!(c.rows[0].verdict, Verdict::Unchecked);
+        assert_eq!(c.rows[1].verdict, Verdict::Ok);
+        assert_eq!(c.missing_methods, vec!["gone".to_string()]);
+        assert_eq!(c.new_methods, vec!["fresh".to_string()]);
+        assert!(!c.passed());
+        let md = c.to_markdown();
+        assert!(md.contains("methods missing from the run: `gone`"), "{md}");
+        assert!(md.contains("methods new in the run: `fresh`"), "{md}");
+        assert!(md.contains("| a | steps_per_s | - |"), "{md}");
+        assert!(md.contains("result: FAIL"), "{md}");
+        assert!(compare(&base, &run, &Tolerances::default(), true).passed());
+    }
+
+    #[test]
+    fn a_checked_metric_missing_from_the_run_fails_unless_lenient() {
+        let base = summary(&[("a", &[("hypervolume", 10.0), ("f2_j", 5.0)])]);
+        let run = summary(&[("a", &[("f2_j", 5.0)])]);
+        let c = compare(&base, &run, &Tolerances::default(), false);
+        assert_eq!(
+            c.missing_metrics,
+            vec![("a".to_string(), "hypervolume".to_string())]
+        );
+        assert!(!c.passed());
+        assert!(compare(&base, &run, &Tolerances::default(), true).passed());
+    }
+
+    #[test]
+    fn worse_fails_even_when_lenient() {
+        let base = summary(&[("a", &[("f1_task_s", 100.0)])]);
+        let run = summary(&[("a", &[("f1_task_s", 102.0)])]);
+        let c = compare(&base, &run, &Tolerances::default(), true);
+        assert_eq!(c.worse(), 1);
+        assert!(!c.passed());
+        let md = c.to_markdown();
+        assert!(
+            md.contains("| a | f1_task_s | lower | 100 | 102 | +2 | +2.00% | ±1 (1%) | WORSE |"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn numbers() {
+        assert_eq!(fmt_num(0.0), "0");
+        assert_eq!(fmt_num(3551.990465848318), "3551.99");
+        assert_eq!(fmt_num(53.75), "53.75");
+        assert_eq!(fmt_num(-22.510033502683804), "-22.51");
+        assert_eq!(fmt_num(0.0123), "0.0123");
+        assert_eq!(fmt_num(1e-9), "1e-9");
+        assert_eq!(fmt_num(2.5e9), "2.5e9");
+        assert_eq!(fmt_num(-1.23456e12), "-1.2346e12");
+        assert_eq!(fmt_percent(0.0, 0.0), "0%");
+        assert_eq!(fmt_percent(1.0, 0.0), "-");
+        assert_eq!(fmt_percent(-1.0, -4.0), "-25.00%");
+    }
+
+    #[test]
+    fn baseline_round_trip_and_format_errors() {
+        let b = Baseline::new(summary(&[("a", &[("f2_j", 5.0)])]), None);
+        let text = serde_json::to_string_pretty(&b).expect("json");
+        assert!(text.contains("\"git_commit\": null"), "{text}");
+        let p = Path::new("b.json");
+        assert_eq!(parse_baseline(p, &text).expect("parses"), b);
+
+        let e = parse_baseline(p, &text[..text.len() / 2])
+            .expect_err("truncated")
+            .to_string();
+        assert!(
+            e.starts_with("b.json:") && e.contains("not valid JSON"),
+            "{e}"
+        );
+        let e = parse_baseline(p, &text.replace(BASELINE_FORMAT, "other/9"))
+            .expect_err("tag")
+            .to_string();
+        assert!(e.contains("format is \"other/9\""), "{e}");
+        let e = parse_baseline(p, "[1, 2]").expect_err("array").to_string();
+        assert!(e.contains("expected a JSON object"), "{e}");
+        let e = parse_baseline(p, &text.replace("\"seeds_ok\"", "\"seeds_okay\""))
+            .expect_err("field")
+            .to_string();
+        assert!(
+            e.starts_with("b.json:") && e.contains("summary.methods[0]") && e.contains("seeds_ok"),
+            "{e}"
+        );
+    }
+}

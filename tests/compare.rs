@@ -1,0 +1,357 @@
+//! `bench run --save-baseline` and `bench compare` end to end, on real runs of the smoke suite.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const SMOKE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/benchmarks/smoke.yaml");
+
+fn bench(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bench"))
+        .args(args)
+        .output()
+        .expect("run bench")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf8 path")
+}
+
+/// A run of the smoke suite in `dir`: (results directory, its baseline file).
+fn smoke_run(dir: &Path) -> (PathBuf, PathBuf) {
+    let out = dir.join("run");
+    let base = dir.join("base.json");
+    let o = bench(&[
+        "run",
+        SMOKE,
+        "--out",
+        s(&out),
+        "--quiet",
+        "--save-baseline",
+        s(&base),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    assert!(text(&o.stdout).contains("baseline written to"));
+    (out, base)
+}
+
+fn read_json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).expect("read")).expect("json")
+}
+
+/// The baseline with `edit` applied, written to a new file beside it.
+fn edited(base: &Path, name: &str, edit: impl FnOnce(&mut Value)) -> PathBuf {
+    let mut v = read_json(base);
+    edit(&mut v);
+    let path = base.with_file_name(name);
+    std::fs::write(&path, serde_json::to_string_pretty(&v).expect("json")).expect("write");
+    path
+}
+
+/// The mean of `metric` of method `i` of a baseline.
+fn mean<'a>(v: &'a mut Value, i: usize, metric: &str) -> &'a mut Value {
+    &mut v["summary"]["methods"][i]["metrics"][metric]["mean"]
+}
+
+fn scale(v: &mut Value, i: usize, metric: &str, factor: f64) {
+    let m = mean(v, i, metric);
+    let x = m.as_f64().expect("a number");
+    *m = Value::from(x * factor);
+}
+
+/// An edit of a baseline's JSON.
+type Edit = Box<dyn FnOnce(&mut Value)>;
+
+fn compare(run: &Path, base: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["compare", s(run), s(base)];
+    args.extend_from_slice(extra);
+    bench(&args)
+}
+
+/// The table row of (method, metric).
+fn row<'a>(stdout: &'a str, method: &str, metric: &str) -> &'a str {
+    let start = format!("| {method} | {metric} |");
+    stdout
+        .lines()
+        .find(|l| l.starts_with(&start))
+        .unwrap_or_else(|| panic!("no row {start} in\n{stdout}"))
+}
+
+fn verdict(line: &str) -> &str {
+    line.trim_end_matches('|')
+        .rsplit('|')
+        .next()
+        .expect("a cell")
+        .trim()
+}
+
+#[test]
+fn save_baseline_writes_the_run_summary() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    let b = read_json(&base);
+    assert_eq!(b["format"], "mecbench-baseline/1");
+    assert_eq!(b["suite"], "smoke");
+    assert!(
+        b["git_commit"].is_string() || b["git_commit"].is_null(),
+        "{b}"
+    );
+    let created = b["created_utc"].as_str().expect("created_utc");
+    assert!(created.len() == 16 && created.ends_with('Z'), "{created}");
+    assert_eq!(b["summary"], read_json(&run.join("summary.json")));
+    // Every greedy method has a one-point front, so a hypervolume.
+    for m in b["summary"]["methods"].as_array().expect("methods") {
+        assert!(m["metrics"]["hypervolume"]["mean"].is_number(), "{m}");
+    }
+}
+
+#[test]
+fn unchanged_run_passes() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    let o = compare(&run, &base, &[]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}{}", text(&o.stderr));
+    for method in ["greedy-tour-sa", "greedy-circle-fcfs"] {
+        for metric in ["f1_task_s", "f2_j", "completed", "hypervolume"] {
+            assert_eq!(verdict(row(&out, method, metric)), "ok", "{out}");
+        }
+    }
+    assert!(!out.contains("| WORSE |"), "{out}");
+    assert!(out.contains("methods missing from the run: none"), "{out}");
+    assert!(out.contains("methods new in the run: none"), "{out}");
+    assert!(out.contains("result: PASS"), "{out}");
+}
+
+#[test]
+fn hypervolume_below_the_baseline_beyond_tolerance_fails() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    // The baseline's hypervolume 10% above the run's: the run is 9.1% worse.
+    let b = edited(&base, "hv-up.json", |v| scale(v, 0, "hypervolume", 1.1));
+    let o = compare(&run, &b, &["--tolerance", "hypervolume=0.05,0"]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{out}{}", text(&o.stderr));
+    let r = row(&out, "greedy-tour-sa", "hypervolume");
+    assert_eq!(verdict(r), "WORSE", "{out}");
+    assert!(r.contains("-9.09%") && r.contains("(5%)"), "{r}");
+    assert_eq!(
+        verdict(row(&out, "greedy-circle-fcfs", "hypervolume")),
+        "ok"
+    );
+    assert_eq!(verdict(row(&out, "greedy-tour-sa", "f1_task_s")), "ok");
+    assert!(out.contains("result: FAIL"), "{out}");
+}
+
+#[test]
+fn hypervolume_below_the_baseline_within_tolerance_passes() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    let b = edited(&base, "hv-up3.json", |v| scale(v, 0, "hypervolume", 1.03));
+    let o = compare(&run, &b, &["--tolerance", "hypervolume=0.05,0"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stdout));
+    // The default tolerance (1%) does not cover 3%.
+    let o = compare(&run, &b, &[]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    assert_eq!(verdict(row(&out, "greedy-tour-sa", "hypervolume")), "WORSE");
+}
+
+#[test]
+fn hypervolume_above_the_baseline_passes_as_better() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    let b = edited(&base, "hv-down.json", |v| {
+        scale(v, 0, "hypervolume", 1.0 / 1.1)
+    });
+    let o = compare(&run, &b, &["--tolerance", "hypervolume=0.05,0"]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}{}", text(&o.stderr));
+    assert_eq!(
+        verdict(row(&out, "greedy-tour-sa", "hypervolume")),
+        "better"
+    );
+    assert!(out.contains("result: PASS"), "{out}");
+}
+
+#[test]
+fn costs_are_better_lower() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    // The baseline's delay 10% below the run's: the run is worse.
+    let b = edited(&base, "f1-down.json", |v| scale(v, 1, "f1_task_s", 0.9));
+    let o = compare(&run, &b, &[]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    assert_eq!(
+        verdict(row(&out, "greedy-circle-fcfs", "f1_task_s")),
+        "WORSE"
+    );
+    let b = edited(&base, "f1-up.json", |v| scale(v, 1, "f1_task_s", 1.1));
+    let o = compare(&run, &b, &[]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert_eq!(
+        verdict(row(&out, "greedy-circle-fcfs", "f1_task_s")),
+        "better"
+    );
+}
+
+#[test]
+fn a_baseline_method_missing_from_the_run_fails_unless_lenient() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    let b = edited(&base, "extra.json", |v| {
+        let methods = v["summary"]["methods"].as_array_mut().expect("methods");
+        let mut extra = methods[0].clone();
+        extra["method"] = Value::from("greedy-extra");
+        methods.push(extra);
+    });
+    let o = compare(&run, &b, &[]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    assert!(
+        out.contains("methods missing from the run: `greedy-extra`"),
+        "{out}"
+    );
+    assert!(out.contains("result: FAIL"), "{out}");
+    let o = compare(&run, &b, &["--lenient"]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(out.contains("tolerated: --lenient"), "{out}");
+}
+
+#[test]
+fn a_method_new_in_the_run_passes() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    let b = edited(&base, "fewer.json", |v| {
+        v["summary"]["methods"]
+            .as_array_mut()
+            .expect("methods")
+            .truncate(1);
+    });
+    let o = compare(&run, &b, &[]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(
+        out.contains("methods new in the run: `greedy-circle-fcfs`"),
+        "{out}"
+    );
+}
+
+#[test]
+fn a_corrupt_baseline_is_bad_input() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    let full = std::fs::read_to_string(&base).expect("read");
+    let truncated = dir.path().join("truncated.json");
+    std::fs::write(&truncated, &full[..full.len() / 2]).expect("write");
+    let o = compare(&run, &truncated, &[]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("{}:", truncated.display())) && err.contains("not valid JSON"),
+        "{err}"
+    );
+    assert!(o.stdout.is_empty());
+
+    let cases: [(&str, Edit, &str); 3] = [
+        (
+            "tag.json",
+            Box::new(|v| v["format"] = Value::from("mecbench-baseline/0")),
+            "format is \"mecbench-baseline/0\"",
+        ),
+        (
+            "no-summary.json",
+            Box::new(|v| {
+                v.as_object_mut().expect("object").remove("summary");
+            }),
+            "missing field `summary`",
+        ),
+        (
+            "no-mean.json",
+            Box::new(|v| {
+                v["summary"]["methods"][0]["metrics"]["hypervolume"]
+                    .as_object_mut()
+                    .expect("estimate")
+                    .remove("mean");
+            }),
+            "summary.methods[0].metrics.hypervolume",
+        ),
+    ];
+    for (name, edit, needle) in cases {
+        let b = edited(&base, name, edit);
+        let o = compare(&run, &b, &[]);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(name) && err.contains(needle), "{name}: {err}");
+    }
+
+    let o = compare(&run, &dir.path().join("nope.json"), &[]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("nope.json") && err.contains("cannot read"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_directory_without_summary_is_bad_input() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (_, base) = smoke_run(dir.path());
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).expect("mkdir");
+    let o = compare(&empty, &base, &[]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("summary.json"), "{err}");
+}
+
+#[test]
+fn bad_tolerance_flags_are_bad_input() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    for (flag, needle) in [
+        ("hypervolume", "METRIC=REL,ABS"),
+        ("hypervolume=0.05", "METRIC=REL,ABS"),
+        ("hypervolume=five,0", "REL \"five\""),
+        ("hypervolumes=0.05,0", "unknown metric `hypervolumes`"),
+    ] {
+        let o = compare(&run, &base, &["--tolerance", flag]);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{flag}: {err}");
+        assert!(
+            err.contains("--tolerance") && err.contains(needle),
+            "{flag}: {err}"
+        );
+    }
+}
+
+#[test]
+fn save_baseline_into_a_missing_folder_is_bad_input_before_running() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let base = dir.path().join("no-such-folder").join("base.json");
+    let o = bench(&[
+        "run",
+        SMOKE,
+        "--out",
+        s(&out),
+        "--quiet",
+        "--save-baseline",
+        s(&base),
+    ]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--save-baseline") && err.contains("no-such-folder"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
