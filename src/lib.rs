@@ -7,6 +7,7 @@ pub mod compare;
 pub mod emo;
 pub mod envinfo;
 pub mod exit;
+pub mod merge;
 pub mod pareto;
 pub mod plugins;
 pub mod population;

@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use mecbench::{compare, envinfo, exit, runner, suite};
+use mecbench::{compare, envinfo, exit, merge, runner, suite};
 use mecbench_sdk::registry::{default_params, plugins_of, PluginKind};
 use std::path::PathBuf;
 
@@ -48,6 +48,41 @@ enum Command {
         /// when a cell failed).
         #[arg(long, value_name = "FILE")]
         save_baseline: Option<PathBuf>,
+        /// Run only shard K of N: the cells whose matrix index % N == K, with 0 <= K < N
+        /// (recorded in DIR/shard.json; join the shards with `bench merge`).
+        #[arg(long, value_name = "K/N", allow_hyphen_values = true)]
+        shard: Option<String>,
+    },
+    /// Join the results directories of the shards (or any partial runs) of one suite into one,
+    /// as an unsharded run writes it. Exit 1 when cells are still missing or failed.
+    Merge {
+        /// The results directories (written by `bench run`, e.g. with --shard).
+        #[arg(required = true, value_name = "DIR")]
+        dirs: Vec<PathBuf>,
+        /// The merged results directory.
+        #[arg(long, value_name = "OUT")]
+        out: PathBuf,
+        /// Overwrite OUT when it already holds results.
+        #[arg(long)]
+        force: bool,
+        /// Exit 0 even when cells are missing (the merge is then incomplete).
+        #[arg(long)]
+        allow_missing: bool,
+    },
+    /// Write a Slurm job-array script that runs a suite in N shards, then merges them.
+    Plan {
+        /// The suite file.
+        suite: PathBuf,
+        /// The number of shards (array tasks).
+        #[arg(long, value_name = "N")]
+        slurm: usize,
+        /// The results folder: shard K in DIR/shard-K, the merge in DIR/merged (default
+        /// results/<suite>/<UTC timestamp>).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// The script to write (default <suite name>.slurm.sh in the current folder).
+        #[arg(long, value_name = "FILE")]
+        script: Option<PathBuf>,
     },
     /// Compare a results directory's summary with a baseline file, metric by metric. Exit 1
     /// when a metric is worse beyond its tolerance or a baseline method is missing.
@@ -108,20 +143,166 @@ fn compare_err(e: compare::CompareError) -> anyhow::Error {
 /// Checks, before a run, that `--save-baseline FILE` can be written: its folder exists and it
 /// is not a folder itself.
 fn check_baseline_path(path: &std::path::Path) -> Result<(), BadInput> {
+    check_file_path("--save-baseline", path)
+}
+
+/// Checks that the file `path` given to `flag` can be written: its folder exists and it is not
+/// a folder itself.
+fn check_file_path(flag: &str, path: &std::path::Path) -> Result<(), BadInput> {
     if path.is_dir() {
         return Err(BadInput(format!(
-            "--save-baseline {}: is a directory",
+            "{flag} {}: is a directory",
             path.display()
         )));
     }
     match path.parent() {
         Some(p) if !p.as_os_str().is_empty() && !p.is_dir() => Err(BadInput(format!(
-            "--save-baseline {}: the folder {} does not exist",
+            "{flag} {}: the folder {} does not exist",
             path.display(),
             p.display()
         ))),
         _ => Ok(()),
     }
+}
+
+/// A merge error as exit 2 (bad input) or 1 (an I/O failure).
+fn merge_err(e: merge::MergeError) -> anyhow::Error {
+    if e.is_bad_input() {
+        BadInput(e.to_string()).into()
+    } else {
+        e.into()
+    }
+}
+
+/// `bench merge`: joins `dirs` into `out`; the exit code.
+fn merge_cmd(
+    dirs: &[PathBuf],
+    out: &std::path::Path,
+    force: bool,
+    allow_missing: bool,
+) -> anyhow::Result<i32> {
+    let o = merge::merge(dirs, out, &merge::MergeOptions { force }).map_err(merge_err)?;
+    for w in &o.warnings {
+        eprintln!("warning: {w}");
+    }
+    print!(
+        "{}",
+        mecbench::report::Exporter::render(&mecbench::report::Markdown, &o.summary)
+    );
+    println!();
+    for s in &o.sources {
+        let shard = s.shard.map_or(String::new(), |k| format!(" (shard {k})"));
+        println!(
+            "{}{shard}: {} records, {} kept",
+            s.dir.display(),
+            s.records,
+            s.used
+        );
+    }
+    println!(
+        "merged {} directories of suite `{}`: {} of {} cells, {} missing, {} failed; results in {}",
+        o.sources.len(),
+        o.suite,
+        o.records.len(),
+        o.cells,
+        o.missing.len(),
+        o.failed,
+        o.dir.display()
+    );
+    for m in &o.missing {
+        eprintln!("cell missing: {m}");
+    }
+    for r in o.records.iter().filter(|r| r.error.is_some()) {
+        eprintln!(
+            "cell failed: {} seed {}: {}",
+            r.method,
+            r.seed,
+            r.error.as_deref().unwrap_or("")
+        );
+    }
+    if !o.missing.is_empty() {
+        eprintln!(
+            "the merge is incomplete: {} cell(s) missing{}",
+            o.missing.len(),
+            if allow_missing {
+                " (allowed by --allow-missing)"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(
+        if (!o.missing.is_empty() && !allow_missing) || o.failed > 0 {
+            exit::CELL_FAILED
+        } else {
+            exit::OK
+        },
+    )
+}
+
+/// A path made absolute against the current folder (Slurm jobs may start elsewhere).
+fn absolute(p: &std::path::Path) -> PathBuf {
+    std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf())
+}
+
+/// `bench plan --slurm N`: writes the job-array script; the report.
+fn plan_cmd(
+    suite_path: &std::path::Path,
+    shards: usize,
+    out: Option<PathBuf>,
+    script: Option<PathBuf>,
+) -> anyhow::Result<String> {
+    if shards == 0 {
+        return Err(BadInput("--slurm must be at least 1 (the number of shards)".into()).into());
+    }
+    let s = load(suite_path)?;
+    let name = s.suite.name.clone();
+    let script = script.unwrap_or_else(|| PathBuf::from(format!("{name}.slurm.sh")));
+    check_file_path("--script", &script)?;
+    let out = out.unwrap_or_else(|| {
+        PathBuf::from("results")
+            .join(&name)
+            .join(runner::utc_timestamp())
+    });
+    let cells = runner::cells(&s.suite).len();
+    let bench = std::env::current_exe()
+        .ok()
+        .and_then(|p| p.canonicalize().ok())
+        .unwrap_or_else(|| PathBuf::from("bench"));
+    let plan = merge::SlurmPlan {
+        suite_name: name.clone(),
+        cells,
+        suite_file: absolute(suite_path),
+        out: absolute(&out),
+        shards,
+        bench,
+        script: script.clone(),
+    };
+    mecbench::results::write_atomic(&script, plan.script().as_bytes())
+        .context("writing the Slurm script")?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755))
+            .with_context(|| format!("making {} executable", script.display()))?;
+    }
+    let mut report = format!(
+        "wrote {}: suite `{name}`, {cells} cells in {shards} shards (array 0-{}), results in {}\n",
+        script.display(),
+        shards - 1,
+        plan.out.display()
+    );
+    if shards > cells {
+        report.push_str(&format!(
+            "note: {shards} shards for {cells} cells: shards {cells} to {} will be empty\n",
+            shards - 1
+        ));
+    }
+    report.push_str(&format!(
+        "submit the shards and the merge after them with:\n  {}\n",
+        plan.submit_command()
+    ));
+    Ok(report)
 }
 
 /// `bench compare`: the report, and whether the run passed.
@@ -300,6 +481,7 @@ fn real_main() -> anyhow::Result<i32> {
             resume,
             quiet,
             save_baseline,
+            shard,
         } => {
             let path = match (&suite, &out) {
                 (Some(p), _) => p.clone(),
@@ -317,13 +499,29 @@ fn real_main() -> anyhow::Result<i32> {
             if let Some(b) = &save_baseline {
                 check_baseline_path(b)?;
             }
+            let shard = shard
+                .as_deref()
+                .map(merge::Shard::parse)
+                .transpose()
+                .map_err(merge_err)?;
+            if let (Some(dir), Some(now), true) = (&out, shard, resume) {
+                if let Some(was) = merge::read_shard(dir).map_err(merge_err)? {
+                    if was != now {
+                        return Err(BadInput(format!(
+                            "--shard {now}: {} holds shard {was}; resume it with --shard {was}",
+                            dir.display()
+                        ))
+                        .into());
+                    }
+                }
+            }
             let s = load(&path)?;
             let opts = runner::RunOptions {
                 out,
                 jobs,
                 resume,
                 progress: !quiet,
-                shard: None,
+                shard: shard.map(|s| (s.k, s.n)),
             };
             let outcome = runner::run(&s, &opts).context("run failed")?;
             for w in &outcome.warnings {
@@ -334,7 +532,8 @@ fn real_main() -> anyhow::Result<i32> {
                 mecbench::report::Exporter::render(&mecbench::report::Markdown, &outcome.summary)
             );
             println!(
-                "\n{} cells run, {} kept from before, {} failed; results in {}",
+                "\n{}{} cells run, {} kept from before, {} failed; results in {}",
+                shard.map_or(String::new(), |s| format!("shard {s}: ")),
                 outcome.ran,
                 outcome.kept,
                 outcome.failed,
@@ -387,6 +586,21 @@ fn real_main() -> anyhow::Result<i32> {
             weights,
         } => {
             print!("{}", front(&file, reference.as_deref(), weights)?);
+            Ok(exit::OK)
+        }
+        Command::Merge {
+            dirs,
+            out,
+            force,
+            allow_missing,
+        } => merge_cmd(&dirs, &out, force, allow_missing),
+        Command::Plan {
+            suite,
+            slurm,
+            out,
+            script,
+        } => {
+            print!("{}", plan_cmd(&suite, slurm, out, script)?);
             Ok(exit::OK)
         }
     }

@@ -754,6 +754,8 @@ pub fn run(loaded: &LoadedSuite, opts: &RunOptions) -> Result<RunOutcome, RunErr
         s.provenance = Some(provenance());
         write_atomic(&resolved_path, s.to_resolved_yaml().as_bytes())?;
     }
+    // `shard.json` says which cells the directory is meant to hold (none: every cell).
+    crate::merge::record_shard(&dir, opts.shard.map(|(k, n)| crate::merge::Shard { k, n }))?;
 
     let runs_path = dir.join("runs.jsonl");
     let (earlier, warnings) = if opts.resume {
@@ -776,7 +778,8 @@ pub fn run(loaded: &LoadedSuite, opts: &RunOptions) -> Result<RunOutcome, RunErr
         .filter(|c| in_shard(c) && !done.contains(&(c.method.name.clone(), c.seed, c.hash.clone())))
         .cloned()
         .collect();
-    let kept = all.len() - pending.len();
+    // Cells of this shard (every cell when unsharded) kept from an earlier run.
+    let kept = all.iter().filter(|c| in_shard(c)).count() - pending.len();
 
     let jobs = opts
         .jobs
