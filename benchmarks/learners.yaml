@@ -8,7 +8,7 @@
 #    (0.5, 0.5) and (0, 1): the weighted return after training against the same network before
 #    (SAC and TD3 with 64-64 networks there, four times faster than their 256-256 default).
 #
-# Run: ./target/release/bench run benchmarks/learners.yaml   (about 15 minutes on 2 cores)
+# Run: ./target/release/bench run benchmarks/learners.yaml   (about 25 minutes on 2 cores)
 name: learners
 seeds: [1, 2, 3]
 env: {gds: 5, area_m: [500, 500], slots: 100}

@@ -6,7 +6,9 @@
 //! runs) of one suite into one directory that is identical to an unsharded run of the suite,
 //! wall times aside. [`slurm_script`] writes a Slurm job array that does both.
 
-use crate::results::{read_runs, write_atomic, CellRecord, CellStatus, ResultsError, Summary};
+use crate::results::{
+    read_runs, supersedes, write_atomic, write_runs, CellRecord, CellStatus, ResultsError, Summary,
+};
 use crate::runner::{cells, share_reference, write_reports};
 use crate::suite::{LoadedSuite, Suite, SuiteError};
 use serde::{Deserialize, Serialize};
@@ -457,10 +459,9 @@ pub fn merge(
                 ));
                 continue;
             };
-            let better = match &by_cell[i] {
-                None => true,
-                Some((old, _)) => old.status != CellStatus::Ok || r.status == CellStatus::Ok,
-            };
+            let better = by_cell[i]
+                .as_ref()
+                .is_none_or(|(old, _)| supersedes(old, r));
             if better {
                 by_cell[i] = Some((r.clone(), src));
             }
@@ -504,12 +505,7 @@ pub fn merge(
         r.reference_point = Vec::new();
     }
     share_reference(suite, &mut records);
-    let mut text = String::new();
-    for r in &records {
-        text.push_str(&serde_json::to_string(r).unwrap_or_default());
-        text.push('\n');
-    }
-    write_atomic(&out.join(RUNS_FILE), text.as_bytes())?;
+    write_runs(&out.join(RUNS_FILE), &records)?;
     let summary = write_reports(out, suite, &records)?;
     let failed = records
         .iter()

@@ -214,6 +214,23 @@ impl RunsWriter {
     }
 }
 
+/// Whether `new` should replace `old` as the record of one cell: a finished record replaces a
+/// failed one, and between two of the same status the later one wins (the rule of `--resume`
+/// and of `bench merge`).
+pub fn supersedes(old: &CellRecord, new: &CellRecord) -> bool {
+    old.status != CellStatus::Ok || new.status == CellStatus::Ok
+}
+
+/// Rewrites `runs.jsonl` atomically with `records`, one line each, in the given order.
+pub fn write_runs(path: &Path, records: &[CellRecord]) -> Result<(), ResultsError> {
+    let mut text = String::new();
+    for r in records {
+        text.push_str(&serde_json::to_string(r).unwrap_or_default());
+        text.push('\n');
+    }
+    write_atomic(path, text.as_bytes())
+}
+
 /// Reads `runs.jsonl`. A line that does not parse (a write cut short by a crash) is skipped and
 /// reported in the second value.
 pub fn read_runs(path: &Path) -> Result<(Vec<CellRecord>, Vec<String>), ResultsError> {

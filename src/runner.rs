@@ -4,7 +4,8 @@
 use crate::emo::{self, EmoHooks, FrontMember, GenerationRecord, PolicyEval};
 use crate::report::{summarise, Csv, Exporter, Markdown};
 use crate::results::{
-    read_runs, write_atomic, CellRecord, CellStatus, Objectives, ResultsError, RunsWriter, Summary,
+    read_runs, supersedes, write_atomic, write_runs, CellRecord, CellStatus, Objectives,
+    ResultsError, RunsWriter, Summary,
 };
 use crate::suite::{Device, LoadedSuite, MethodSpec, Provenance, Suite};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -851,10 +852,7 @@ pub fn run(loaded: &LoadedSuite, opts: &RunOptions) -> Result<RunOutcome, RunErr
     };
     for r in earlier.into_iter().chain(fresh) {
         if let Some(i) = index_of(&r) {
-            let better = match &by_cell[i] {
-                None => true,
-                Some(old) => old.status != CellStatus::Ok || r.status == CellStatus::Ok,
-            };
+            let better = by_cell[i].as_ref().is_none_or(|old| supersedes(old, &r));
             if better {
                 by_cell[i] = Some(r);
             }
@@ -862,12 +860,7 @@ pub fn run(loaded: &LoadedSuite, opts: &RunOptions) -> Result<RunOutcome, RunErr
     }
     let mut records: Vec<CellRecord> = by_cell.into_iter().flatten().collect();
     share_reference(suite, &mut records);
-    let mut text = String::new();
-    for r in &records {
-        text.push_str(&serde_json::to_string(r).unwrap_or_default());
-        text.push('\n');
-    }
-    write_atomic(&runs_path, text.as_bytes())?;
+    write_runs(&runs_path, &records)?;
     let summary = write_reports(&dir, suite, &records)?;
     let failed = records
         .iter()

@@ -26,17 +26,7 @@ use std::path::Path;
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
-/// `deserialize_with` for hidden layer sizes: at least one layer, every size at least 1.
-pub(crate) fn hidden_sizes<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<usize>, D::Error> {
-    let v = Vec::<usize>::deserialize(d)?;
-    if v.is_empty() || v.contains(&0) {
-        Err(D::Error::custom(format!(
-            "must be a non-empty list of layer sizes >= 1, got {v:?}"
-        )))
-    } else {
-        Ok(v)
-    }
-}
+pub(crate) use crate::onpolicy::hidden_layers as hidden_sizes;
 
 /// `deserialize_with` for an optional finite number.
 pub(crate) fn finite_opt<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
