@@ -3,6 +3,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+# The report's browser test opens report.html in headless Chromium: install it, and make the
+# test fail (not skip) when no browser is there.
+if [ -z "${MECBENCH_CHROMIUM:-}" ]; then
+  bash scripts/setup-browser.sh
+fi
+export MECBENCH_BROWSER_TEST=required
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --release -- -D warnings
 cargo test --workspace --release

@@ -99,6 +99,12 @@ enum Command {
         #[arg(long)]
         lenient: bool,
     },
+    /// Write the reports of a results directory again (tables, SVG figures, report.html) from
+    /// its suite.resolved.yaml and runs.jsonl, e.g. after a run was stopped half way.
+    Report {
+        /// The results directory.
+        dir: PathBuf,
+    },
     /// Pareto metrics of a front in a CSV file (every objective a cost): the non-dominated
     /// points, hypervolume, sparsity, cardinality and expected utility.
     Front {
@@ -539,6 +545,10 @@ fn real_main() -> anyhow::Result<i32> {
                 outcome.failed,
                 outcome.dir.display()
             );
+            println!(
+                "report: {}",
+                outcome.dir.join(runner::REPORT_HTML).display()
+            );
             for r in outcome.records.iter().filter(|r| r.error.is_some()) {
                 eprintln!(
                     "cell failed: {} seed {}: {}",
@@ -594,6 +604,24 @@ fn real_main() -> anyhow::Result<i32> {
             force,
             allow_missing,
         } => merge_cmd(&dirs, &out, force, allow_missing),
+        Command::Report { dir } => {
+            let done = merge::report_dir(&dir).map_err(merge_err)?;
+            for w in &done.warnings {
+                eprintln!("warning: {w}");
+            }
+            println!(
+                "suite `{}`: reported {} of {} cells in {}",
+                done.suite,
+                done.records,
+                done.cells,
+                dir.display()
+            );
+            println!("  {}", dir.join(mecbench::runner::REPORT_HTML).display());
+            for f in &done.figures {
+                println!("  {}", dir.join(f).display());
+            }
+            Ok(exit::OK)
+        }
         Command::Plan {
             suite,
             slurm,

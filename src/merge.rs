@@ -9,7 +9,7 @@
 use crate::results::{
     read_runs, supersedes, write_atomic, write_runs, CellRecord, CellStatus, ResultsError, Summary,
 };
-use crate::runner::{cells, share_reference, write_reports};
+use crate::runner::{cells, share_reference, write_reports, Cell, FIGURES_DIR};
 use crate::suite::{LoadedSuite, Suite, SuiteError};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -402,6 +402,118 @@ fn copy_policies(
     Ok(())
 }
 
+/// One record per cell of `all`, with the index of the input it came from: an ok record beats
+/// a failed one, then the later beats the earlier (the rule of `bench run --resume`). Records
+/// of no cell are skipped with a warning. With `by_name`, a record whose config hash matches
+/// no cell is still taken for the cell of its method and seed (a results directory written by
+/// an older mecbench, whose hash covered other fields), with a warning.
+fn one_per_cell(
+    all: &[Cell],
+    suite: &str,
+    inputs: &[Input],
+    by_name: bool,
+    warnings: &mut Vec<String>,
+) -> Vec<Option<(CellRecord, usize)>> {
+    let index: HashMap<(&str, u64, &str), usize> = all
+        .iter()
+        .map(|c| ((c.method.name.as_str(), c.seed, c.hash.as_str()), c.index))
+        .collect();
+    let loose: HashMap<(&str, u64), usize> = all
+        .iter()
+        .map(|c| ((c.method.name.as_str(), c.seed), c.index))
+        .collect();
+    let mut stale = 0;
+    let mut by_cell: Vec<Option<(CellRecord, usize)>> = vec![None; all.len()];
+    for (src, input) in inputs.iter().enumerate() {
+        for r in &input.records {
+            let exact = index.get(&(r.method.as_str(), r.seed, r.config_hash.as_str()));
+            let found = match exact {
+                Some(&i) => Some(i),
+                None if by_name => {
+                    let i = loose.get(&(r.method.as_str(), r.seed)).copied();
+                    stale += usize::from(i.is_some());
+                    i
+                }
+                None => None,
+            };
+            let Some(i) = found else {
+                warnings.push(format!(
+                    "{}: skipped the record of {} seed {}: no cell of suite `{}` has its config hash {}",
+                    input.dir.join(RUNS_FILE).display(),
+                    r.method,
+                    r.seed,
+                    suite,
+                    r.config_hash
+                ));
+                continue;
+            };
+            let better = by_cell[i]
+                .as_ref()
+                .is_none_or(|(old, _)| supersedes(old, r));
+            if better {
+                by_cell[i] = Some((r.clone(), src));
+            }
+        }
+    }
+    if stale > 0 {
+        warnings.push(format!(
+            "{stale} records carry a config hash that this mecbench does not compute for their \
+             cell (results of another version?): they are reported by method and seed"
+        ));
+    }
+    by_cell
+}
+
+/// What `bench report DIR` did.
+#[derive(Debug)]
+pub struct ReportOutcome {
+    /// The suite's name.
+    pub suite: String,
+    /// Cells of the suite.
+    pub cells: usize,
+    /// The records reported (one per cell that has one).
+    pub records: usize,
+    /// The figures written.
+    pub figures: Vec<String>,
+    /// Warnings (unreadable records, records of no cell of the suite).
+    pub warnings: Vec<String>,
+}
+
+/// Writes the reports of the results directory `dir` again from its `suite.resolved.yaml` and
+/// `runs.jsonl`: the tables, the figures and `report.html`. A directory of a run stopped half
+/// way reports its finished cells. `runs.jsonl` is read, never rewritten.
+pub fn report_dir(dir: &Path) -> Result<ReportOutcome, MergeError> {
+    let mut warnings = Vec::new();
+    let input = read_input(dir, &mut warnings)?;
+    let suite = input.loaded.suite.clone();
+    let all = cells(&suite);
+    let inputs = [input];
+    let mut records: Vec<CellRecord> =
+        one_per_cell(&all, &suite.name, &inputs, true, &mut warnings)
+            .into_iter()
+            .flatten()
+            .map(|(r, _)| r)
+            .collect();
+    share_reference(&suite, &mut records);
+    write_reports(dir, &suite, &records)?;
+    let mut figures: Vec<String> = std::fs::read_dir(dir.join(FIGURES_DIR))
+        .map(|rd| {
+            rd.flatten()
+                .filter_map(|e| e.file_name().to_str().map(|n| format!("{FIGURES_DIR}/{n}")))
+                .filter(|n| n.ends_with(".svg"))
+                .collect()
+        })
+        .unwrap_or_default();
+    figures.sort();
+    Ok(ReportOutcome {
+        suite: suite.name.clone(),
+        cells: all.len(),
+        records: records.len(),
+        figures,
+        warnings,
+    })
+}
+
 /// Joins the results directories `dirs` of one suite (shards, or any partial runs) into `out`:
 /// `suite.resolved.yaml` (the first directory's), `runs.jsonl` with one record per cell in
 /// matrix order (of two records of a cell, an ok one wins, then the later one), the shared
@@ -438,35 +550,8 @@ pub fn merge(
         }
     }
 
-    // One record per cell: an ok record beats a failed one, then the later beats the earlier
-    // (the rule of `bench run --resume`).
     let all = cells(suite);
-    let index: HashMap<(&str, u64, &str), usize> = all
-        .iter()
-        .map(|c| ((c.method.name.as_str(), c.seed, c.hash.as_str()), c.index))
-        .collect();
-    let mut by_cell: Vec<Option<(CellRecord, usize)>> = vec![None; all.len()];
-    for (src, input) in inputs.iter().enumerate() {
-        for r in &input.records {
-            let Some(&i) = index.get(&(r.method.as_str(), r.seed, r.config_hash.as_str())) else {
-                warnings.push(format!(
-                    "{}: skipped the record of {} seed {}: no cell of suite `{}` has its config hash {}",
-                    input.dir.join(RUNS_FILE).display(),
-                    r.method,
-                    r.seed,
-                    suite.name,
-                    r.config_hash
-                ));
-                continue;
-            };
-            let better = by_cell[i]
-                .as_ref()
-                .is_none_or(|(old, _)| supersedes(old, r));
-            if better {
-                by_cell[i] = Some((r.clone(), src));
-            }
-        }
-    }
+    let by_cell = one_per_cell(&all, &suite.name, &inputs, false, &mut warnings);
     let missing: Vec<MissingCell> = all
         .iter()
         .filter(|c| by_cell[c.index].is_none())

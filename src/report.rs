@@ -128,7 +128,7 @@ pub fn summarise(suite: &str, methods: &[String], records: &[CellRecord]) -> Sum
 }
 
 /// The metrics that at least one method of `s` has.
-fn present(s: &Summary) -> Vec<&'static Metric> {
+pub fn present(s: &Summary) -> Vec<&'static Metric> {
     METRICS
         .iter()
         .filter(|m| s.methods.iter().any(|x| x.metrics.contains_key(m.key)))
@@ -143,7 +143,8 @@ pub trait Exporter {
     fn render(&self, summary: &Summary) -> String;
 }
 
-fn fmt_estimate(e: Option<&Estimate>, decimals: usize) -> String {
+/// A metric's estimate as the tables show it: `mean ± half-width`, `-` when absent.
+pub fn fmt_estimate(e: Option<&Estimate>, decimals: usize) -> String {
     match e {
         None => "-".into(),
         // Hypervolumes in task-s x J run to 1e9 and more: scientific notation there.

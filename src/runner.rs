@@ -711,7 +711,11 @@ pub fn share_reference(suite: &Suite, records: &mut [CellRecord]) {
     }
 }
 
-/// Writes `summary.json`, `summary.csv` and `report.md` for `records`; returns the summary.
+/// Writes the reports of `records`: `summary.json`, `summary.csv`, `report.md`, the SVG
+/// figures under `figures/` and the self-contained `report.html`; returns the summary.
+///
+/// The tables are written first: a figure that cannot be drawn is an error after them, and the
+/// records themselves are already on disk.
 pub fn write_reports(
     dir: &Path,
     suite: &Suite,
@@ -725,8 +729,47 @@ pub fn write_reports(
     for ex in exporters {
         write_atomic(&dir.join(ex.file_name()), ex.render(&summary).as_bytes())?;
     }
+    let figures = crate::plots::figures(suite, records).map_err(|e| ResultsError {
+        path: dir.join(FIGURES_DIR),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    let fig_dir = dir.join(FIGURES_DIR);
+    std::fs::create_dir_all(&fig_dir).map_err(|source| ResultsError {
+        path: fig_dir.clone(),
+        source,
+    })?;
+    // Figures of an earlier report that this one no longer has would be stale: remove them.
+    if let Ok(rd) = std::fs::read_dir(&fig_dir) {
+        for e in rd.flatten() {
+            let p = e.path();
+            let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+            let ours = p.extension().is_some_and(|x| x == "svg")
+                && !figures.iter().any(|f| f.name == stem);
+            if ours {
+                let _ = std::fs::remove_file(&p);
+            }
+        }
+    }
+    for f in &figures {
+        write_atomic(&fig_dir.join(format!("{}.svg", f.name)), f.svg.as_bytes())?;
+    }
+    // Provenance as the directory records it (the suite in memory may lack it, or on
+    // --resume be a later one).
+    let resolved = dir.join("suite.resolved.yaml");
+    let provenance = std::fs::read_to_string(&resolved)
+        .ok()
+        .and_then(|t| crate::suite::parse(&t, &resolved).ok())
+        .and_then(|l| l.suite.provenance)
+        .or_else(|| suite.provenance.clone());
+    let html = crate::html::render(suite, provenance.as_ref(), &summary, records, &figures);
+    write_atomic(&dir.join(REPORT_HTML), html.as_bytes())?;
     Ok(summary)
 }
+
+/// The folder of a results directory that holds the SVG figures.
+pub const FIGURES_DIR: &str = "figures";
+/// The HTML report of a results directory.
+pub const REPORT_HTML: &str = "report.html";
 
 /// Runs `loaded` as `opts` says. Cell failures are recorded; only I/O problems are errors.
 pub fn run(loaded: &LoadedSuite, opts: &RunOptions) -> Result<RunOutcome, RunError> {

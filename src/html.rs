@@ -1,0 +1,207 @@
+//! `report.html`: one self-contained page (inline CSS, inline SVG figures, no outside
+//! resources) with the summary table, every figure and the cells, readable offline.
+//!
+//! A short inline script counts, once the page is laid out, the coloured marks (points, lines,
+//! bands, bars) that the browser rendered inside each figure's plot panels, and writes the
+//! counts into the figure's `data-marks` attribute. The report's browser test reads them back
+//! from headless Chromium: a figure whose panel shows nothing is caught there. The script also
+//! counts the figure's labels that overlap one another or stick out of it (`data-overlaps`,
+//! `data-outside`), measured with the browser's real font metrics.
+
+use crate::plots::Figure;
+use crate::report::{fmt_estimate, present};
+use crate::results::{CellRecord, CellStatus, Summary};
+use crate::suite::{Provenance, Suite};
+
+/// Escapes `s` for HTML text and attribute values.
+pub fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+const STYLE: &str = "
+body { font-family: sans-serif; color: #222; margin: 2em auto; max-width: 1320px; padding: 0 1em; }
+h1 { font-size: 1.6em; margin-bottom: 0.2em; }
+.meta { color: #555; margin-top: 0; }
+table { border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }
+th, td { border: 1px solid #ccc; padding: 0.3em 0.6em; text-align: right; }
+th:first-child, td:first-child { text-align: left; }
+th { background: #f3f3f3; }
+tr.failed td { background: #fdecea; }
+figure { margin: 2em 0; }
+figure svg { max-width: 100%; height: auto; display: block; }
+figcaption { margin: 0.5em 0; max-width: 70em; }
+";
+
+/// Counts the coloured marks rendered inside each panel; see the module docs.
+const CHECK: &str = "
+(function () {
+  function saturated(c) {
+    if (!c || c[0] !== '#' || c.length !== 7) return false;
+    var v = [1, 3, 5].map(function (i) { return parseInt(c.substr(i, 2), 16); });
+    return Math.max.apply(null, v) - Math.min.apply(null, v) > 40;
+  }
+  document.querySelectorAll('figure[data-panels]').forEach(function (f) {
+    var svg = f.querySelector('svg');
+    var panels = f.getAttribute('data-panels').split(';').map(function (p) {
+      return p.split(' ').map(Number);
+    });
+    var counts = panels.map(function () { return 0; });
+    if (svg && svg.getBoundingClientRect().width > 0) {
+      svg.querySelectorAll('circle, polyline, polygon, rect, path, line').forEach(function (el) {
+        var col = [el.getAttribute('fill'), el.getAttribute('stroke')];
+        if (!col.some(saturated)) return;
+        if (parseFloat(el.getAttribute('opacity') || '1') <= 0) return;
+        var b = el.getBBox();
+        if (!(b.width > 0 || b.height > 0)) return;
+        var cx = b.x + b.width / 2, cy = b.y + b.height / 2;
+        panels.forEach(function (p, i) {
+          if (cx >= p[0] && cx <= p[2] && cy >= p[1] && cy <= p[3]) counts[i]++;
+        });
+      });
+    }
+    f.setAttribute('data-marks', counts.join(' '));
+    // Labels as laid out with real font metrics: pairs that overlap, and labels that stick
+    // out of the figure.
+    var boxes = [];
+    if (svg) {
+      svg.querySelectorAll('text').forEach(function (t) {
+        if (t.textContent.trim() !== '') boxes.push(t.getBoundingClientRect());
+      });
+    }
+    var overlaps = 0, outside = 0;
+    var frame = svg ? svg.getBoundingClientRect() : null;
+    for (var i = 0; i < boxes.length; i++) {
+      var a = boxes[i];
+      if (frame && (a.left < frame.left - 0.5 || a.right > frame.right + 0.5 ||
+                    a.top < frame.top - 0.5 || a.bottom > frame.bottom + 0.5)) outside++;
+      for (var j = i + 1; j < boxes.length; j++) {
+        var b = boxes[j];
+        if (Math.min(a.right, b.right) - Math.max(a.left, b.left) > 1 &&
+            Math.min(a.bottom, b.bottom) - Math.max(a.top, b.top) > 1) overlaps++;
+      }
+    }
+    f.setAttribute('data-labels', String(boxes.length));
+    f.setAttribute('data-overlaps', String(overlaps));
+    f.setAttribute('data-outside', String(outside));
+  });
+  document.body.setAttribute('data-checked', 'yes');
+})();
+";
+
+/// The whole page; `provenance` is the run's, from its `suite.resolved.yaml`.
+pub fn render(
+    suite: &Suite,
+    provenance: Option<&Provenance>,
+    summary: &Summary,
+    records: &[CellRecord],
+    figures: &[Figure],
+) -> String {
+    let mut out = String::new();
+    out.push_str("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n");
+    out.push_str(&format!(
+        "<title>mecbench report: {}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n",
+        escape(&suite.name)
+    ));
+    out.push_str(&format!(
+        "<h1>mecbench report: {}</h1>\n",
+        escape(&suite.name)
+    ));
+    let ok = records
+        .iter()
+        .filter(|r| r.status == CellStatus::Ok)
+        .count();
+    let failed = records.len() - ok;
+    let mut meta = format!(
+        "{} methods x {} seeds; {} cells finished, {} failed",
+        suite.methods.len(),
+        suite.seeds.len(),
+        ok,
+        failed
+    );
+    if let Some(p) = provenance {
+        if let Some(c) = &p.git_commit {
+            meta.push_str(&format!("; commit {}", escape(c)));
+        }
+        if !p.started_utc.is_empty() {
+            meta.push_str(&format!("; run started {}", escape(&p.started_utc)));
+        }
+    }
+    out.push_str(&format!("<p class=\"meta\">{meta}</p>\n"));
+
+    out.push_str("<h2>Summary</h2>\n<p>Mean ± 95% interval half-width over seeds (Student t).</p>\n<table>\n<tr><th>method</th><th>seeds</th>");
+    let cols = present(summary);
+    for m in &cols {
+        out.push_str(&format!("<th>{}</th>", escape(m.header)));
+    }
+    out.push_str("</tr>\n");
+    for m in &summary.methods {
+        let seeds = if m.seeds_failed > 0 {
+            format!("{} ({} failed)", m.seeds_ok, m.seeds_failed)
+        } else {
+            m.seeds_ok.to_string()
+        };
+        out.push_str(&format!(
+            "<tr><td>{}</td><td>{}</td>",
+            escape(&m.method),
+            seeds
+        ));
+        for met in &cols {
+            out.push_str(&format!(
+                "<td>{}</td>",
+                escape(&fmt_estimate(m.metrics.get(met.key), met.decimals))
+            ));
+        }
+        out.push_str("</tr>\n");
+    }
+    out.push_str("</table>\n");
+
+    out.push_str("<h2>Figures</h2>\n");
+    if figures.is_empty() {
+        out.push_str("<p>No finished cell has data to plot.</p>\n");
+    }
+    for f in figures {
+        let panels: Vec<String> = f
+            .panels
+            .iter()
+            .map(|p| format!("{} {} {} {}", p[0], p[1], p[2], p[3]))
+            .collect();
+        out.push_str(&format!(
+            "<figure id=\"fig-{}\" data-panels=\"{}\">\n<figcaption><b>{}.</b> {}</figcaption>\n",
+            f.name,
+            panels.join(";"),
+            escape(&f.title),
+            escape(&f.caption)
+        ));
+        out.push_str(svg_body(&f.svg));
+        out.push_str("\n</figure>\n");
+    }
+
+    out.push_str("<h2>Cells</h2>\n<table>\n<tr><th>method</th><th>seed</th><th>status</th><th>wall (s)</th><th>env steps</th><th>front size</th><th>hypervolume</th><th>error</th></tr>\n");
+    for r in records {
+        let ok = r.status == CellStatus::Ok;
+        out.push_str(&format!(
+            "<tr{}><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            if ok { "" } else { " class=\"failed\"" },
+            escape(&r.method),
+            r.seed,
+            if ok { "ok" } else { "failed" },
+            r.wall_s,
+            r.env_steps,
+            r.front.len(),
+            r.hypervolume.map_or("-".into(), |h| format!("{h:.4e}")),
+            escape(r.error.as_deref().unwrap_or(""))
+        ));
+    }
+    out.push_str("</table>\n");
+    out.push_str(&format!("<script>{CHECK}</script>\n</body>\n</html>\n"));
+    out
+}
+
+/// The `<svg>` element of an SVG document (without an XML declaration, which HTML does not
+/// take inline).
+fn svg_body(svg: &str) -> &str {
+    svg.find("<svg").map_or(svg, |i| &svg[i..])
+}
