@@ -9,6 +9,9 @@
 //!    `iters_per_generation` iterations (the tasks of a generation run in parallel); the
 //!    population is renewed through PGMORL's performance buffer; every offspring is offered to
 //!    EP. Each generation records EP, the best weighted cost per task, env steps and wall time.
+//!    As in PGMORL's reference code, EP is also offered the policy after every earlier
+//!    iteration of each task's run (warm-up included), evaluated on a copy; the population
+//!    receives only each run's last policy.
 //! 3. Pareto analysis: k-means on EP's normalised objectives, linear interpolation inside each
 //!    cluster, and the balanced policy (nearest the ideal point after normalisation).
 //!
@@ -139,6 +142,9 @@ struct Trained {
     eval: PolicyEval,
     weight: Vec<f64>,
     steps: u64,
+    /// The policy after each earlier iteration of the task's run, evaluated: PGMORL offers
+    /// every intermediate policy to EP (the population gets the last one only).
+    intermediate: Vec<(Shared, PolicyEval)>,
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -150,7 +156,10 @@ fn lock(a: &Shared) -> std::sync::MutexGuard<'_, Box<dyn Agent>> {
     a.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// Trains `agent` for `iters` iterations on its own environments and evaluates it.
+/// Trains `agent` for `iters` iterations on its own environments and evaluates it. As in
+/// PGMORL's reference code, the policy is also evaluated after every earlier iteration, on a
+/// copy ([`Agent::child`] under the same weight), for EP.
+#[allow(clippy::too_many_arguments)]
 fn train_task(
     hooks: &dyn EmoHooks,
     mut agent: Box<dyn Agent>,
@@ -158,22 +167,41 @@ fn train_task(
     generation: usize,
     task: usize,
     iters: usize,
+    seed: u64,
 ) -> Result<Trained, String> {
+    let finite =
+        |eval: &PolicyEval, iteration: usize| match eval.objectives.iter().find(|x| !x.is_finite())
+        {
+            Some(bad) => Err(format!(
+            "task {task} of generation {generation}, iteration {iteration}: objective {bad} is \
+             not finite"
+        )),
+            None => Ok(()),
+        };
     let mut envs = hooks.train_envs(agent.as_ref(), generation, task);
-    if iters > 0 {
-        agent.train(&mut envs, iters).map_err(|e| e.to_string())?;
+    let mut intermediate = Vec::new();
+    let mut eval_steps = 0;
+    for it in 1..=iters {
+        agent.train(&mut envs, 1).map_err(|e| e.to_string())?;
+        if it < iters {
+            let stream = ((generation * 10_000 + task) * 10_000 + it) as u64;
+            let mut copy = agent
+                .child(&weight, derive_seed(seed, "snapshot", stream))
+                .map_err(|e| e.to_string())?;
+            let eval = hooks.evaluate(copy.as_mut());
+            finite(&eval, it)?;
+            eval_steps += eval.steps;
+            intermediate.push((Arc::new(Mutex::new(copy)), eval));
+        }
     }
     let eval = hooks.evaluate(agent.as_mut());
-    if let Some(bad) = eval.objectives.iter().find(|x| !x.is_finite()) {
-        return Err(format!(
-            "task {task} of generation {generation}: objective {bad} is not finite"
-        ));
-    }
+    finite(&eval, iters)?;
     Ok(Trained {
-        steps: envs.steps() + eval.steps,
+        steps: envs.steps() + eval_steps + eval.steps,
         agent: Arc::new(Mutex::new(agent)),
         eval,
         weight,
+        intermediate,
     })
 }
 
@@ -221,7 +249,7 @@ pub fn run(
         .into_par_iter()
         .map(|i| {
             let agent = hooks.new_agent(&weights[i], i)?;
-            train_task(hooks, agent, weights[i].clone(), 0, i, s.warmup_iters)
+            train_task(hooks, agent, weights[i].clone(), 0, i, s.warmup_iters, seed)
         })
         .collect();
     let warm: Vec<Trained> = warm.into_iter().collect::<Result<_, _>>()?;
@@ -236,19 +264,18 @@ pub fn run(
 
     let mut archive: Archive<(Shared, Vec<f64>, Vec<f64>, usize)> = Archive::default();
     let mut generations = Vec::with_capacity(s.generations + 1);
+    // Every policy of a task's run, the intermediate ones first, in iteration order.
     let offer = |archive: &mut Archive<_>, t: &Trained, generation: usize| -> Result<(), String> {
-        archive
-            .insert(
-                t.eval.objectives.clone(),
-                (
-                    t.agent.clone(),
-                    t.eval.returns.clone(),
-                    t.weight.clone(),
-                    generation,
-                ),
-            )
-            .map(|_| ())
-            .map_err(|e| e.to_string())
+        let last = (t.agent.clone(), t.eval.clone());
+        for (agent, eval) in t.intermediate.iter().cloned().chain(std::iter::once(last)) {
+            archive
+                .insert(
+                    eval.objectives.clone(),
+                    (agent, eval.returns.clone(), t.weight.clone(), generation),
+                )
+                .map_err(|e| e.to_string())?;
+        }
+        Ok(())
     };
     for t in &warm {
         offer(&mut archive, t, 0)?;
@@ -307,6 +334,7 @@ pub fn run(
                     g,
                     i,
                     s.iters_per_generation,
+                    seed,
                 )
             })
             .collect();
@@ -384,4 +412,98 @@ pub fn save_front(
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mecbench_sdk::{EnvFactory, PluginError, TrainReport};
+
+    /// An agent whose policy after k iterations has the costs `PATH[k]`, whatever its weight:
+    /// the second iteration's policy is on the front, the last one (as the first) is not.
+    struct Scripted {
+        iters: usize,
+        weight: Vec<f64>,
+    }
+
+    const PATH: [[f64; 2]; 4] = [[9.0, 9.0], [6.0, 6.0], [2.0, 3.0], [5.0, 5.0]];
+
+    impl Agent for Scripted {
+        fn train(&mut self, _: &mut VecEnv, iterations: usize) -> Result<TrainReport, PluginError> {
+            self.iters += iterations;
+            Ok(TrainReport::default())
+        }
+        fn act(&mut self, _: &[f32], _: bool, action: &mut [f32]) {
+            let p = PATH[self.iters.min(PATH.len() - 1)];
+            action[0] = p[0] as f32;
+            action[1] = p[1] as f32;
+        }
+        fn child(&self, weight: &[f64], _: u64) -> Result<Box<dyn Agent>, PluginError> {
+            Ok(Box::new(Scripted {
+                iters: self.iters,
+                weight: weight.to_vec(),
+            }))
+        }
+        fn weight(&self) -> &[f64] {
+            &self.weight
+        }
+        fn save(&self, _: &std::path::Path) -> Result<(), PluginError> {
+            Ok(())
+        }
+        fn load(&mut self, _: &std::path::Path) -> Result<(), PluginError> {
+            Ok(())
+        }
+    }
+
+    struct Hooks(EnvFactory);
+
+    impl EmoHooks for Hooks {
+        fn new_agent(&self, weight: &[f64], _: usize) -> Result<Box<dyn Agent>, String> {
+            Ok(Box::new(Scripted {
+                iters: 0,
+                weight: weight.to_vec(),
+            }))
+        }
+        fn train_envs(&self, _: &dyn Agent, _: usize, _: usize) -> VecEnv {
+            VecEnv::new(&self.0, 1, 0)
+        }
+        fn evaluate(&self, agent: &mut dyn Agent) -> PolicyEval {
+            let mut a = [0f32; 2];
+            agent.act(&[], true, &mut a);
+            PolicyEval {
+                objectives: vec![f64::from(a[0]), f64::from(a[1])],
+                returns: vec![],
+                steps: 1,
+            }
+        }
+        fn progress(&self, _: String) {}
+    }
+
+    #[test]
+    fn ep_keeps_the_best_intermediate_policy_of_a_run() {
+        let factory: EnvFactory = Arc::new(|| {
+            Box::new(mecbench_sdk::mo::Pendulum::new(true)) as Box<dyn mecbench_sdk::MoEnv>
+        });
+        let s = EmoSettings {
+            tasks: 1,
+            warmup_iters: 3,
+            generations: 0,
+            iters_per_generation: 1,
+            buffer_bins: 2,
+            buffer_size: 1,
+            clusters: 1,
+            reference: Some(vec![10.0, 10.0]),
+        };
+        let out = run(&s, 2, 1, &Hooks(factory)).expect("runs");
+        // Iterations 1, 2, 3 give (6, 6), (2, 3), (5, 5): (2, 3) dominates the others, and it is
+        // the second iteration's policy, not the run's last one.
+        let front: Vec<Vec<f64>> = out.front.iter().map(|m| m.objectives.clone()).collect();
+        assert_eq!(front, vec![vec![2.0, 3.0]]);
+        // Its hypervolume against (10, 10) is 8 x 7.
+        assert_eq!(out.generations[0].hypervolume, 56.0);
+        // The population holds the run's last policy only (PGMORL's population update).
+        assert_eq!(out.generations[0].population, 1);
+        // One evaluation per iteration: 3 steps.
+        assert_eq!(out.generations[0].env_steps, 3);
+    }
 }

@@ -13,6 +13,8 @@ use crate::runner::cells;
 use crate::suite::Suite;
 use mecbench_sdk::env::EnvKind;
 use mecbench_sdk::{derive_seed, UavMecEnv};
+use plotters::chart::MeshStyle;
+use plotters::coord::ranged1d::Ranged;
 use plotters::coord::ranged1d::SegmentValue;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -285,21 +287,30 @@ fn chart<'a>(
         b.caption(c, (FONT, 22).into_font().color(&INK));
     }
     let mut ch = b.build_cartesian_2d(x, y).map_err(|e| e.to_string())?;
-    ch.configure_mesh()
+    house(&mut ch.configure_mesh(), false)
         .x_labels(6)
         .y_labels(6)
         .x_label_formatter(&|v| tick(*v))
         .y_label_formatter(&|v| tick(*v))
         .x_desc(x_desc)
         .y_desc(y_desc)
-        .label_style((FONT, 16).into_font().color(&INK))
-        .axis_desc_style((FONT, 17).into_font().color(&INK))
-        .bold_line_style(GRID_BOLD)
-        .light_line_style(GRID_LIGHT)
-        .axis_style(INK)
         .draw()
         .map_err(|e| e.to_string())?;
     Ok(ch)
+}
+
+/// The house style of a mesh: label and axis-description fonts (`small` for the map panels),
+/// light grid, dark axes.
+fn house<'m, 'a, 'b, X: Ranged, Y: Ranged, DB: DrawingBackend>(
+    mesh: &'m mut MeshStyle<'a, 'b, X, Y, DB>,
+    small: bool,
+) -> &'m mut MeshStyle<'a, 'b, X, Y, DB> {
+    let (label, desc) = if small { (15, 16) } else { (16, 17) };
+    mesh.label_style((FONT, label).into_font().color(&INK))
+        .axis_desc_style((FONT, desc).into_font().color(&INK))
+        .bold_line_style(GRID_BOLD)
+        .light_line_style(GRID_LIGHT)
+        .axis_style(INK)
 }
 
 fn de<E: std::fmt::Display>(e: E) -> String {
@@ -710,7 +721,7 @@ fn bars(gs: &[Group]) -> Result<Option<Figure>, PlotError> {
                 .build_cartesian_2d(0.0..hi, (0..n as i32 - 1).into_segmented())
                 .map_err(de)?;
             let names: Vec<String> = rows.iter().map(|b| short(b.name, 26)).collect();
-            ch.configure_mesh()
+            house(&mut ch.configure_mesh(), false)
                 .disable_y_mesh()
                 .x_labels(6)
                 .y_labels(n + 2)
@@ -724,11 +735,6 @@ fn bars(gs: &[Group]) -> Result<Option<Figure>, PlotError> {
                     _ => String::new(),
                 })
                 .x_desc(desc)
-                .label_style((FONT, 16).into_font().color(&INK))
-                .axis_desc_style((FONT, 17).into_font().color(&INK))
-                .bold_line_style(GRID_BOLD)
-                .light_line_style(GRID_LIGHT)
-                .axis_style(INK)
                 .draw()
                 .map_err(de)?;
             for (i, b) in rows.iter().enumerate() {
@@ -855,18 +861,13 @@ fn trajectories(suite: &Suite, gs: &[Group]) -> Result<Option<Figure>, PlotError
                     .y_label_area_size(yl)
                     .build_cartesian_2d(-pad..wpx * m_per_px - pad, -pad..hpx * m_per_px - pad)
                     .map_err(de)?;
-                ch.configure_mesh()
+                house(&mut ch.configure_mesh(), true)
                     .x_labels(5)
                     .y_labels(5)
                     .x_label_formatter(&|v| tick(*v))
                     .y_label_formatter(&|v| tick(*v))
                     .x_desc("x (m)")
                     .y_desc("y (m)")
-                    .label_style((FONT, 15).into_font().color(&INK))
-                    .axis_desc_style((FONT, 16).into_font().color(&INK))
-                    .bold_line_style(GRID_BOLD)
-                    .light_line_style(GRID_LIGHT)
-                    .axis_style(INK)
                     .draw()
                     .map_err(de)?;
                 // The map's boundary.

@@ -9,7 +9,7 @@ use std::path::Path;
 const TINY: &str = "name: tiny-emo
 seeds: [1, 2]
 env: {gds: 3, area_m: [300, 300], slots: 20}
-framework: {eval_episodes: 1, tasks: 3, warmup_iters: 1, generations: 3, iters_per_generation: 1,
+framework: {eval_episodes: 1, tasks: 3, warmup_iters: 2, generations: 3, iters_per_generation: 2,
             buffer_bins: 2, buffer_size: 1, clusters: 2}
 methods:
   - {name: tdl, learner: {kind: tdl, steps_per_iter: 64, epochs: 2, minibatch_size: 32, hidden: [8]}, scheduler: {kind: sa}}

@@ -1,11 +1,12 @@
 //! The report of a results directory: the SVG figures and `report.html`, written by `bench run`
 //! and again, identically, by `bench report DIR`; and report.html opened in headless Chromium,
 //! where every figure must render data inside each of its plot panels, with no label
-//! overlapping another or sticking out of its figure.
+//! overlapping another or sticking out of its figure; and the reports of every suite in
+//! benchmarks/, on records shaped like their runs, laid out the same way.
 //!
-//! The browser check needs Debian's `chromium` (scripts/setup.sh installs it). Without one the
-//! check is skipped with a message, unless `MECBENCH_BROWSER_TEST=required` (set by
-//! scripts/test.sh, so CI always runs it), where a missing browser fails the test.
+//! The browser checks need Debian's `chromium` (scripts/setup-browser.sh installs it). Without
+//! one they are skipped with a message, unless `MECBENCH_BROWSER_TEST=required` (set by
+//! scripts/test.sh, so CI always runs them), where a missing browser fails the test.
 
 use mecbench::results::CellRecord;
 use std::path::{Path, PathBuf};
@@ -77,6 +78,22 @@ fn chromium() -> Option<PathBuf> {
         }
     }
     None
+}
+
+/// The browser, or `None` with a message that `what` was skipped; a missing browser fails the
+/// test where `MECBENCH_BROWSER_TEST=required` (scripts/test.sh, CI).
+fn browser_or_skip(what: &str) -> Option<PathBuf> {
+    let found = chromium();
+    if found.is_none() {
+        let required = std::env::var("MECBENCH_BROWSER_TEST").is_ok_and(|v| v == "required");
+        assert!(
+            !required,
+            "MECBENCH_BROWSER_TEST=required but no chromium on PATH: install Debian's \
+             chromium (scripts/setup-browser.sh does) or set MECBENCH_CHROMIUM"
+        );
+        eprintln!("skipped {what}: no chromium on PATH (scripts/setup-browser.sh installs it)");
+    }
+    found
 }
 
 /// The DOM of `html` after its scripts ran, from headless Chromium.
@@ -203,14 +220,7 @@ fn run_writes_every_figure_and_a_self_contained_page_that_renders() {
 
     // In a browser: every panel of every figure shows data; no label overlaps another or
     // leaves its figure.
-    let Some(browser) = chromium() else {
-        let required = std::env::var("MECBENCH_BROWSER_TEST").is_ok_and(|v| v == "required");
-        assert!(
-            !required,
-            "MECBENCH_BROWSER_TEST=required but no chromium on PATH: install Debian's \
-             chromium (scripts/setup.sh does) or set MECBENCH_CHROMIUM"
-        );
-        eprintln!("skipped the browser check: no chromium on PATH (scripts/setup.sh installs it)");
+    let Some(browser) = browser_or_skip("the browser check") else {
         return;
     };
     let dom = rendered_dom(&browser, &dir.join("report.html"));
@@ -349,13 +359,7 @@ fn records_shaped_like(suite: &mecbench::suite::Suite) -> Vec<CellRecord> {
 
 #[test]
 fn the_reports_of_every_benchmark_suite_lay_out_without_overlapping_labels() {
-    let Some(browser) = chromium() else {
-        let required = std::env::var("MECBENCH_BROWSER_TEST").is_ok_and(|v| v == "required");
-        assert!(
-            !required,
-            "MECBENCH_BROWSER_TEST=required but no chromium on PATH"
-        );
-        eprintln!("skipped the layout check: no chromium on PATH (scripts/setup.sh installs it)");
+    let Some(browser) = browser_or_skip("the layout check") else {
         return;
     };
     mecbench::plugins::linked();
