@@ -218,6 +218,33 @@ fn run_writes_every_figure_and_a_self_contained_page_that_renders() {
         same(&svg(n), before, n);
     }
 
+    // A run stopped half way (here: the first 3 of 8 records kept) reports what finished.
+    let partial = tmp.path().join("partial");
+    std::fs::create_dir_all(&partial).expect("partial dir");
+    std::fs::copy(
+        dir.join("suite.resolved.yaml"),
+        partial.join("suite.resolved.yaml"),
+    )
+    .expect("copy suite");
+    let runs = read(&dir.join("runs.jsonl"));
+    let first3: String = runs.lines().take(3).map(|l| format!("{l}\n")).collect();
+    std::fs::write(partial.join("runs.jsonl"), first3).expect("write runs");
+    let out = Command::new(env!("CARGO_BIN_EXE_bench"))
+        .arg("report")
+        .arg(&partial)
+        .output()
+        .expect("bench report runs");
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("reported 3 of 8 cells"));
+    let partial_html = read(&partial.join("report.html"));
+    assert!(
+        partial_html.contains("3 cells finished, 0 failed"),
+        "meta line"
+    );
+    assert_eq!(partial_html.matches("<td>ok</td>").count(), 3);
+    // The first three cells are EMO-TDL's two seeds and TDL-w55's first: no greedy points.
+    assert!(!partial_html.contains(">\ngreedy-tour\n</text>"));
+
     // In a browser: every panel of every figure shows data; no label overlaps another or
     // leaves its figure.
     let Some(browser) = browser_or_skip("the browser check") else {
