@@ -158,7 +158,9 @@ fn lock(a: &Shared) -> std::sync::MutexGuard<'_, Box<dyn Agent>> {
 
 /// Trains `agent` for `iters` iterations on its own environments and evaluates it. As in
 /// PGMORL's reference code, the policy is also evaluated after every earlier iteration, on a
-/// copy ([`Agent::child`] under the same weight), for EP.
+/// snapshot ([`Agent::snapshot`]), for EP. Snapshots dominated by another policy of the same run
+/// are dropped at once (EP would drop them anyway), and so are snapshots whose objectives are
+/// not finite; only the run's last policy must be finite.
 #[allow(clippy::too_many_arguments)]
 fn train_task(
     hooks: &dyn EmoHooks,
@@ -169,33 +171,31 @@ fn train_task(
     iters: usize,
     seed: u64,
 ) -> Result<Trained, String> {
-    let finite =
-        |eval: &PolicyEval, iteration: usize| match eval.objectives.iter().find(|x| !x.is_finite())
-        {
-            Some(bad) => Err(format!(
-            "task {task} of generation {generation}, iteration {iteration}: objective {bad} is \
-             not finite"
-        )),
-            None => Ok(()),
-        };
+    let finite = |eval: &PolicyEval| eval.objectives.iter().all(|x| x.is_finite());
     let mut envs = hooks.train_envs(agent.as_ref(), generation, task);
-    let mut intermediate = Vec::new();
+    let mut intermediate: Vec<(Shared, PolicyEval)> = Vec::new();
     let mut eval_steps = 0;
     for it in 1..=iters {
         agent.train(&mut envs, 1).map_err(|e| e.to_string())?;
         if it < iters {
-            let stream = ((generation * 10_000 + task) * 10_000 + it) as u64;
+            let stream = (generation as u64) << 40 | (task as u64) << 20 | it as u64;
             let mut copy = agent
-                .child(&weight, derive_seed(seed, "snapshot", stream))
+                .snapshot(derive_seed(seed, "snapshot", stream))
                 .map_err(|e| e.to_string())?;
             let eval = hooks.evaluate(copy.as_mut());
-            finite(&eval, it)?;
             eval_steps += eval.steps;
-            intermediate.push((Arc::new(Mutex::new(copy)), eval));
+            if finite(&eval) && keep_undominated(&mut intermediate, &eval.objectives) {
+                intermediate.push((Arc::new(Mutex::new(copy)), eval));
+            }
         }
     }
     let eval = hooks.evaluate(agent.as_mut());
-    finite(&eval, iters)?;
+    if let Some(bad) = eval.objectives.iter().find(|x| !x.is_finite()) {
+        return Err(format!(
+            "task {task} of generation {generation}: objective {bad} is not finite"
+        ));
+    }
+    keep_undominated(&mut intermediate, &eval.objectives);
     Ok(Trained {
         steps: envs.steps() + eval_steps + eval.steps,
         agent: Arc::new(Mutex::new(agent)),
@@ -203,6 +203,16 @@ fn train_task(
         weight,
         intermediate,
     })
+}
+
+/// Drops the members of `set` that `f` dominates (minimisation); true when no member dominates
+/// `f`, i.e. when `f` belongs with the rest.
+fn keep_undominated(set: &mut Vec<(Shared, PolicyEval)>, f: &[f64]) -> bool {
+    if set.iter().any(|(_, e)| pareto::dominates(&e.objectives, f)) {
+        return false;
+    }
+    set.retain(|(_, e)| !pareto::dominates(f, &e.objectives));
+    true
 }
 
 /// The reference point: the given one, or per objective the worst warm-up cost plus 10% of the
@@ -499,6 +509,10 @@ mod tests {
         // the second iteration's policy, not the run's last one.
         let front: Vec<Vec<f64>> = out.front.iter().map(|m| m.objectives.clone()).collect();
         assert_eq!(front, vec![vec![2.0, 3.0]]);
+        // The archived agent is the snapshot taken after iteration 2: it still acts as (2, 3).
+        let mut a = [0f32; 2];
+        lock(&out.agents[0]).act(&[], true, &mut a);
+        assert_eq!(a, [2.0, 3.0]);
         // Its hypervolume against (10, 10) is 8 x 7.
         assert_eq!(out.generations[0].hypervolume, 56.0);
         // The population holds the run's last policy only (PGMORL's population update).

@@ -3,7 +3,8 @@
 //!
 //! A short inline script counts, once the page is laid out, the coloured marks (points, lines,
 //! bands, bars) that the browser rendered inside each figure's plot panels, and writes the
-//! counts into the figure's `data-marks` attribute. The report's browser test reads them back
+//! counts into the figure's `data-marks` attribute. Colours a figure lists as context (the GDs
+//! and coverage discs of a map) are not marks, so a map panel counts its path alone. The report's browser test reads them back
 //! from headless Chromium: a figure whose panel shows nothing is caught there. The script also
 //! counts the figure's labels that overlap one another or stick out of it (`data-overlaps`,
 //! `data-outside`), measured with the browser's real font metrics.
@@ -48,14 +49,20 @@ const CHECK: &str = "
     var panels = f.getAttribute('data-panels').split(';').map(function (p) {
       return p.split(' ').map(Number);
     });
+    var context = (f.getAttribute('data-context') || '').split(' ').filter(Boolean)
+      .map(function (c) { return c.toUpperCase(); });
     var counts = panels.map(function () { return 0; });
     if (svg && svg.getBoundingClientRect().width > 0) {
       svg.querySelectorAll('circle, polyline, polygon, rect, path, line').forEach(function (el) {
-        var col = [el.getAttribute('fill'), el.getAttribute('stroke')];
-        if (!col.some(saturated)) return;
+        var col = [el.getAttribute('fill'), el.getAttribute('stroke')].filter(function (c) {
+          return saturated(c) && context.indexOf(c.toUpperCase()) < 0;
+        });
+        if (col.length === 0) return;
         if (parseFloat(el.getAttribute('opacity') || '1') <= 0) return;
         var b = el.getBBox();
-        if (!(b.width > 0 || b.height > 0)) return;
+        // An area (point, bar, band) needs both sides; a line may be flat.
+        var line = el.tagName === 'polyline' || el.tagName === 'line' || el.tagName === 'path';
+        if (line ? !(b.width > 0 || b.height > 0) : !(b.width > 0 && b.height > 0)) return;
         var cx = b.x + b.width / 2, cy = b.y + b.height / 2;
         panels.forEach(function (p, i) {
           if (cx >= p[0] && cx <= p[2] && cy >= p[1] && cy <= p[3]) counts[i]++;
@@ -169,9 +176,10 @@ pub fn render(
             .map(|p| format!("{} {} {} {}", p[0], p[1], p[2], p[3]))
             .collect();
         out.push_str(&format!(
-            "<figure id=\"fig-{}\" data-panels=\"{}\">\n<figcaption><b>{}.</b> {}</figcaption>\n",
+            "<figure id=\"fig-{}\" data-panels=\"{}\" data-context=\"{}\">\n<figcaption><b>{}.</b> {}</figcaption>\n",
             f.name,
             panels.join(";"),
+            f.context.join(" "),
             escape(&f.title),
             escape(&f.caption)
         ));

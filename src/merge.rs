@@ -422,6 +422,13 @@ fn one_per_cell(
         .iter()
         .map(|c| ((c.method.name.as_str(), c.seed), c.index))
         .collect();
+    // Cells that some record matches exactly: a by-name record never competes with those.
+    let exact_cells: std::collections::HashSet<usize> = inputs
+        .iter()
+        .flat_map(|input| &input.records)
+        .filter_map(|r| index.get(&(r.method.as_str(), r.seed, r.config_hash.as_str())))
+        .copied()
+        .collect();
     let mut stale = 0;
     let mut by_cell: Vec<Option<(CellRecord, usize)>> = vec![None; all.len()];
     for (src, input) in inputs.iter().enumerate() {
@@ -430,7 +437,10 @@ fn one_per_cell(
             let found = match exact {
                 Some(&i) => Some(i),
                 None if by_name => {
-                    let i = loose.get(&(r.method.as_str(), r.seed)).copied();
+                    let i = loose
+                        .get(&(r.method.as_str(), r.seed))
+                        .copied()
+                        .filter(|i| !exact_cells.contains(i));
                     stale += usize::from(i.is_some());
                     i
                 }
@@ -464,6 +474,18 @@ fn one_per_cell(
     by_cell
 }
 
+/// Drops the fronts' hypervolumes and sparsities as recorded (each shard, or a run stopped
+/// half way, measured against its own reference point) and measures every front against the
+/// one reference point of all `records`.
+fn remeasure(suite: &Suite, records: &mut [CellRecord]) {
+    for r in records.iter_mut() {
+        r.hypervolume = None;
+        r.sparsity = None;
+        r.reference_point = Vec::new();
+    }
+    share_reference(suite, records);
+}
+
 /// What `bench report DIR` did.
 #[derive(Debug)]
 pub struct ReportOutcome {
@@ -494,7 +516,7 @@ pub fn report_dir(dir: &Path) -> Result<ReportOutcome, MergeError> {
             .flatten()
             .map(|(r, _)| r)
             .collect();
-    share_reference(&suite, &mut records);
+    remeasure(&suite, &mut records);
     write_reports(dir, &suite, &records)?;
     let mut figures: Vec<String> = std::fs::read_dir(dir.join(FIGURES_DIR))
         .map(|rd| {
@@ -584,12 +606,7 @@ pub fn merge(
     // Each shard measured its fronts against its own reference point: drop those figures and
     // measure every front against the one point of all the records.
     let mut records: Vec<CellRecord> = chosen.into_iter().map(|(r, _)| r).collect();
-    for r in &mut records {
-        r.hypervolume = None;
-        r.sparsity = None;
-        r.reference_point = Vec::new();
-    }
-    share_reference(suite, &mut records);
+    remeasure(suite, &mut records);
     write_runs(&out.join(RUNS_FILE), &records)?;
     let summary = write_reports(out, suite, &records)?;
     let failed = records

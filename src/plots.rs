@@ -46,6 +46,22 @@ pub struct Figure {
     /// The plot panels' pixel rectangles `[x0, y0, x1, y1]` in SVG user units: every data mark
     /// lies in one of them, every legend and label outside them.
     pub panels: Vec<[i32; 4]>,
+    /// Colours (`#RRGGBB`) of context drawn inside the panels that is not data (the GDs and
+    /// their discs on a map): the render check does not count them as marks.
+    pub context: Vec<String>,
+}
+
+/// The names of every figure this module draws, in report order.
+pub const FIGURE_NAMES: [&str; 5] = ["fronts", "convergence", "training", "bars", "trajectories"];
+
+/// The height a figure needs for a legend of `entries` rows (title and margins included), at
+/// least `h`.
+fn legend_height(h: u32, entries: usize) -> u32 {
+    h.max(80 + 24 * entries as u32)
+}
+
+fn hex(c: RGBColor) -> String {
+    format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2)
 }
 
 /// Method colours: Tableau 10 without its grey (which would read as an axis), then the light
@@ -335,7 +351,8 @@ fn cost_axes(uav: bool) -> (String, String, f64) {
 }
 
 fn fronts(suite: &Suite, gs: &[Group], uav: bool) -> Result<Option<Figure>, PlotError> {
-    let two_d = |p: &[f64]| (p.len() >= 2).then(|| (p[0], p[1]));
+    let two_d =
+        |p: &[f64]| (p.len() >= 2 && p[0].is_finite() && p[1].is_finite()).then(|| (p[0], p[1]));
     let (x_desc, y_desc, y_scale) = cost_axes(uav);
     let mut xs = Vec::new();
     let mut ys = Vec::new();
@@ -356,7 +373,7 @@ fn fronts(suite: &Suite, gs: &[Group], uav: bool) -> Result<Option<Figure>, Plot
     let (Some(xr), Some(yr)) = (span(xs), span(ys)) else {
         return Ok(None);
     };
-    let size = (1000, 620);
+    let size = (1000, legend_height(620, gs.len() + 2));
     let (svg, panels) = render("fronts", size, |root| {
         let (plot, side) = root.split_horizontally(size.0 - LEGEND_W);
         let mut ch = chart(
@@ -396,7 +413,12 @@ fn fronts(suite: &Suite, gs: &[Group], uav: bool) -> Result<Option<Figure>, Plot
                     ch.draw_series(pts.iter().map(|&p| Circle::new(p, 4, g.color.filled())))
                         .map_err(de)?;
                 }
-                if let Some(&p) = r.balanced.and_then(|b| pts.get(b)) {
+                let balanced = r
+                    .balanced
+                    .and_then(|b| r.front.get(b))
+                    .and_then(|m| two_d(&m.objectives))
+                    .map(|(x, y)| (x, y * y_scale));
+                if let Some(p) = balanced {
                     ch.draw_series(std::iter::once(Circle::new(p, 8, INK.stroke_width(2))))
                         .map_err(de)?;
                 }
@@ -427,6 +449,7 @@ fn fronts(suite: &Suite, gs: &[Group], uav: bool) -> Result<Option<Figure>, Plot
             .into(),
         svg,
         panels,
+        context: Vec::new(),
     }))
 }
 
@@ -437,7 +460,12 @@ type Series = (RGBColor, Band);
 
 /// Mean and band (lowest to highest seed) of per-seed curves, by x position.
 fn band(curves: &[Vec<(f64, f64)>]) -> Band {
-    let mut xs: Vec<f64> = curves.iter().flatten().map(|p| p.0).collect();
+    let mut xs: Vec<f64> = curves
+        .iter()
+        .flatten()
+        .map(|p| p.0)
+        .filter(|x| x.is_finite())
+        .collect();
     xs.sort_by(f64::total_cmp);
     xs.dedup();
     xs.into_iter()
@@ -445,6 +473,7 @@ fn band(curves: &[Vec<(f64, f64)>]) -> Band {
             let ys: Vec<f64> = curves
                 .iter()
                 .filter_map(|c| c.iter().find(|p| p.0 == x).map(|p| p.1))
+                .filter(|y| y.is_finite())
                 .collect();
             let n = ys.len() as f64;
             let mean = ys.iter().sum::<f64>() / n;
@@ -452,6 +481,7 @@ fn band(curves: &[Vec<(f64, f64)>]) -> Band {
             let hi = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             (x, mean, lo, hi)
         })
+        .filter(|p| p.1.is_finite())
         .collect()
 }
 
@@ -522,7 +552,7 @@ fn convergence(gs: &[Group]) -> Result<Option<Figure>, PlotError> {
     let (Some(xr), Some(hr), Some(wrr)) = (gens, range_of(&hv), range_of(&wr)) else {
         return Ok(None);
     };
-    let size = (1300, 520);
+    let size = (1300, legend_height(520, fw.len() + 1));
     let (svg, panels) = render("convergence", size, |root| {
         let (plot, side) = root.split_horizontally(size.0 - LEGEND_W);
         let halves = plot.split_evenly((1, 2));
@@ -565,6 +595,7 @@ fn convergence(gs: &[Group]) -> Result<Option<Figure>, PlotError> {
             .into(),
         svg,
         panels,
+        context: Vec::new(),
     }))
 }
 
@@ -602,11 +633,14 @@ fn training(suite: &Suite, gs: &[Group]) -> Result<Option<Figure>, PlotError> {
             None => panels_data.push((kind, vec![(g, (g.color, b))])),
         }
     }
+    // A panel needs a range on both axes (every value finite, which `band` ensures).
+    panels_data.retain(|(_, data)| data.iter().any(|(_, (_, b))| !b.is_empty()));
     if panels_data.is_empty() {
         return Ok(None);
     }
     let n = panels_data.len();
-    let size = (LEGEND_W + 750 * n as u32, 520);
+    let entries_n: usize = panels_data.iter().map(|(_, d)| d.len()).sum::<usize>() + 1;
+    let size = (LEGEND_W + 750 * n as u32, legend_height(520, entries_n));
     let (svg, panels) = render("training", size, |root| {
         let (plot, side) = root.split_horizontally(size.0 - LEGEND_W);
         let areas = plot.split_evenly((1, n));
@@ -655,6 +689,7 @@ fn training(suite: &Suite, gs: &[Group]) -> Result<Option<Figure>, PlotError> {
             .into(),
         svg,
         panels,
+        context: Vec::new(),
     }))
 }
 
@@ -666,6 +701,7 @@ fn bars(gs: &[Group]) -> Result<Option<Figure>, PlotError> {
         delay: (f64, f64, f64),
     }
     let stat = |xs: Vec<f64>| {
+        let xs: Vec<f64> = xs.into_iter().filter(|x| x.is_finite()).collect();
         let n = xs.len() as f64;
         let lo = xs.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = xs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
@@ -679,7 +715,10 @@ fn bars(gs: &[Group]) -> Result<Option<Figure>, PlotError> {
                 .iter()
                 .filter_map(|r| r.objectives.as_ref())
                 .collect();
-            (!os.is_empty()).then(|| Bar {
+            let finite = os
+                .iter()
+                .any(|o| o.f2_j.is_finite() && o.mean_task_delay_s.is_finite());
+            (finite).then(|| Bar {
                 name: g.name,
                 color: g.color,
                 energy: stat(os.iter().map(|o| o.f2_j / 1e3).collect()),
@@ -698,8 +737,11 @@ fn bars(gs: &[Group]) -> Result<Option<Figure>, PlotError> {
         .unwrap_or(4) as u32
         * 8
         + 20;
-    let height = 150 + 44 * n as u32;
+    let height = legend_height(150 + 44 * n as u32, n + 1);
     let size = (1300, height.max(360));
+    // Segments 0..=top; one method still gets a segment of its own height (a range 0..0 would
+    // have none).
+    let top = (n as i32 - 1).max(1);
     let (svg, panels) = render("bars", size, |root| {
         let (plot, side) = root.split_horizontally(size.0 - LEGEND_W);
         let halves = plot.split_evenly((1, 2));
@@ -718,7 +760,7 @@ fn bars(gs: &[Group]) -> Result<Option<Figure>, PlotError> {
                 .caption(title, (FONT, 22).into_font().color(&INK))
                 .x_label_area_size(52)
                 .y_label_area_size(name_w)
-                .build_cartesian_2d(0.0..hi, (0..n as i32 - 1).into_segmented())
+                .build_cartesian_2d(0.0..hi, (0..top).into_segmented())
                 .map_err(de)?;
             let names: Vec<String> = rows.iter().map(|b| short(b.name, 26)).collect();
             house(&mut ch.configure_mesh(), false)
@@ -779,6 +821,7 @@ fn bars(gs: &[Group]) -> Result<Option<Figure>, PlotError> {
             .into(),
         svg,
         panels,
+        context: Vec::new(),
     }))
 }
 
@@ -827,7 +870,10 @@ fn trajectories(suite: &Suite, gs: &[Group]) -> Result<Option<Figure>, PlotError
     let cols = maps.len().min(3);
     let rows = maps.len().div_ceil(cols);
     let (pw, ph) = (380u32, 400u32);
-    let size = (pw * cols as u32 + LEGEND_W, ph * rows as u32);
+    let size = (
+        pw * cols as u32 + LEGEND_W,
+        legend_height(ph * rows as u32, maps.len() + 4),
+    );
     let gd_color = RGBColor(0x2F, 0x4B, 0x7C);
     let disc_color = RGBColor(0x3A, 0x8F, 0xD0);
     let (svg, panels) =
@@ -852,7 +898,7 @@ fn trajectories(suite: &Suite, gs: &[Group]) -> Result<Option<Figure>, PlotError
                 let wpx = f64::from(w.saturating_sub(2 * margin + yl).max(1));
                 let hpx = f64::from(h.saturating_sub(2 * margin + xl).max(1));
                 // A coverage radius of room on every side keeps the discs inside the plot area.
-                let pad = m.radius.min(0.25 * m.area[0].max(m.area[1]));
+                let pad = m.radius;
                 let side_m = m.area[0].max(m.area[1]) + 2.0 * pad;
                 let m_per_px = (side_m / wpx).max(side_m / hpx);
                 let mut ch = ChartBuilder::on(&inner)
@@ -944,6 +990,7 @@ fn trajectories(suite: &Suite, gs: &[Group]) -> Result<Option<Figure>, PlotError
             .into(),
         svg,
         panels,
+        context: vec![hex(gd_color), hex(disc_color)],
     }))
 }
 
@@ -1000,12 +1047,24 @@ mod tests {
             }],
             ..failed
         };
-        let names: Vec<&str> = figures(&suite, &[ok])
-            .expect("draws")
-            .iter()
-            .map(|f| f.name)
-            .collect();
+        let figs = figures(&suite, &[ok]).expect("draws");
+        let names: Vec<&str> = figs.iter().map(|f| f.name).collect();
         assert_eq!(names, ["fronts", "bars", "trajectories"]);
+        // One method still gets a bar of positive height in its colour.
+        let bars = &figs[1].svg;
+        let bar = bars
+            .lines()
+            .find(|l| l.starts_with("<rect") && l.contains("fill=\"#4E79A7\""))
+            .expect("a bar");
+        let h: f64 = bar
+            .split("height=\"")
+            .nth(1)
+            .and_then(|t| t.split('"').next())
+            .and_then(|t| t.parse().ok())
+            .expect("its height");
+        assert!(h > 10.0, "{bar}");
+        // The map's context colours are listed for the render check.
+        assert_eq!(figs[2].context, ["#2F4B7C", "#3A8FD0"]);
     }
 
     #[test]

@@ -738,12 +738,14 @@ pub fn write_reports(
         path: fig_dir.clone(),
         source,
     })?;
-    // Figures of an earlier report that this one no longer has would be stale: remove them.
+    // Figures of an earlier report that this one no longer has would be stale: remove them
+    // (only files named as this report's figures; anything else in the folder stays).
     if let Ok(rd) = std::fs::read_dir(&fig_dir) {
         for e in rd.flatten() {
             let p = e.path();
             let stem = p.file_stem().and_then(|s| s.to_str()).unwrap_or("");
             let ours = p.extension().is_some_and(|x| x == "svg")
+                && crate::plots::FIGURE_NAMES.contains(&stem)
                 && !figures.iter().any(|f| f.name == stem);
             if ours {
                 let _ = std::fs::remove_file(&p);

@@ -26,7 +26,7 @@ methods:
   - {name: greedy-circle, learner: {kind: greedy, trajectory: {kind: circle, radius_m: 100}}}
 ";
 
-const FIGURES: [&str; 5] = ["fronts", "convergence", "training", "bars", "trajectories"];
+const FIGURES: [&str; 5] = mecbench::plots::FIGURE_NAMES;
 
 fn run(dir: &Path) -> mecbench::runner::RunOutcome {
     mecbench::plugins::linked();
@@ -275,11 +275,11 @@ fn run_writes_every_figure_and_a_self_contained_page_that_renders() {
             "training" => assert_eq!(marks.len(), 1),
             // One bar per method in each of the two panels.
             "bars" => assert_eq!(marks, vec![4, 4], "{tag}"),
-            // One panel per method; 3 GDs x (disc, its rim, the GD) plus the path and its
-            // start: the path itself was drawn.
+            // One panel per method; the GDs and discs are context, not marks: the path and
+            // its start dot are.
             "trajectories" => {
                 assert_eq!(marks.len(), 4);
-                assert!(marks.iter().all(|&m| m >= 3 * 3 + 2), "{tag}");
+                assert!(marks.iter().all(|&m| m >= 2), "{tag}");
             }
             _ => unreachable!(),
         }

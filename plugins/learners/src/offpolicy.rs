@@ -366,8 +366,15 @@ impl Core {
     }
 
     /// A child's state: the new weight and RNG stream; counters (so no second random warm-up)
-    /// and, with `inherit_replay`, a copy of the replay buffer.
-    pub fn child(&self, plugin: &str, weight: &[f64], seed: u64) -> Result<Core, PluginError> {
+    /// and, with `inherit_replay` and `replay`, a copy of the replay buffer (`replay` is false
+    /// for a snapshot, which is never trained).
+    pub fn child(
+        &self,
+        plugin: &str,
+        weight: &[f64],
+        seed: u64,
+        replay: bool,
+    ) -> Result<Core, PluginError> {
         check_weight(plugin, weight, self.m)?;
         Ok(Core {
             s: self.s.clone(),
@@ -379,7 +386,7 @@ impl Core {
             device: self.device,
             cuda: self.cuda,
             rng: mecbench_sdk::rng::stream_rng(seed, "agent", 0),
-            buffer: if self.s.inherit_replay {
+            buffer: if replay && self.s.inherit_replay {
                 self.buffer.clone()
             } else {
                 ReplayBuffer::new(self.s.buffer_size, self.obs_dim, self.act_dim, self.m)

@@ -231,7 +231,12 @@ impl SacAgent {
     /// A child: copies of all parameters (actor, critics, targets, alpha), fresh Adam states,
     /// the new weight and RNG stream, the parent's counters and (with `inherit_replay`) buffer.
     pub fn child_agent(&self, weight: &[f64], seed: u64) -> Result<SacAgent, PluginError> {
-        let core = self.core.child("sac", weight, seed)?;
+        self.copy_agent(weight, seed, true)
+    }
+
+    /// A copy of the agent; its replay buffer only with `replay` (and `inherit_replay`).
+    fn copy_agent(&self, weight: &[f64], seed: u64, replay: bool) -> Result<SacAgent, PluginError> {
+        let core = self.core.child("sac", weight, seed, replay)?;
         let mut a = SacAgent::assemble(&self.cfg, core)?;
         let err = |e: tch::TchError| PluginError::Training(format!("sac: child copy: {e}"));
         a.actor_vs.copy(&self.actor_vs).map_err(err)?;
@@ -344,6 +349,11 @@ impl Agent for SacAgent {
 
     fn child(&self, weight: &[f64], seed: u64) -> Result<Box<dyn Agent>, PluginError> {
         Ok(Box::new(self.child_agent(weight, seed)?))
+    }
+
+    /// A copy without the replay buffer: a snapshot is evaluated and archived, never trained.
+    fn snapshot(&self, seed: u64) -> Result<Box<dyn Agent>, PluginError> {
+        Ok(Box::new(self.copy_agent(&self.core.weight, seed, false)?))
     }
 
     fn weight(&self) -> &[f64] {

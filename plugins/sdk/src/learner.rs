@@ -77,6 +77,12 @@ pub trait Agent: Send {
     /// A child task: a copy of this agent (parameters, normalisers) that trains under
     /// `weight`, with its own RNG stream `seed`.
     fn child(&self, weight: &[f64], seed: u64) -> Result<Box<dyn Agent>, PluginError>;
+    /// A copy that acts as this agent does now (parameters, normalisers), to be evaluated and
+    /// archived, not trained on: it may leave out what only training needs (a replay buffer).
+    /// By default a child under the same weight.
+    fn snapshot(&self, seed: u64) -> Result<Box<dyn Agent>, PluginError> {
+        self.child(self.weight(), seed)
+    }
     /// The weight it optimises.
     fn weight(&self) -> &[f64];
     /// How many environment copies it trains on at once.
