@@ -25,7 +25,7 @@ use serde::de::{Deserializer, Error as _};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use tch::nn::{Module, VarStore};
-use tch::{Device, Kind, Tensor};
+use tch::{Device, Tensor};
 
 /// Normalised observations are clipped to +-this.
 pub(crate) const OBS_CLIP: f32 = 10.0;
@@ -626,11 +626,11 @@ impl Core {
     /// Sum over objectives of the batch-mean squared error of the vector critic on `obs`
     /// against `returns` (rows x m).
     pub(crate) fn value_loss(&self, obs: &Tensor, returns: &Tensor) -> Tensor {
-        let v = self.critic.forward(obs);
-        (v - returns)
-            .pow_tensor_scalar(2)
-            .mean_dim(0, false, Kind::Float)
-            .sum(Kind::Float)
+        // m times the mean over all entries: one fused call instead of four.
+        self.critic
+            .forward(obs)
+            .mse_loss(returns, tch::Reduction::Mean)
+            * self.dims.m as f64
     }
 
     /// Writes the parameters (`model.ot`) and `agent.json` (normalisers, weight, iteration and

@@ -6,12 +6,12 @@
 
 use crate::onpolicy::{self, invalid, Core};
 use mecbench_sdk::nn::{gaussian_log_prob, Activation};
+use mecbench_sdk::optim::{AdamConfig, FlatAdam};
 use mecbench_sdk::{
     validate, Agent, BuildContext, Learner, LearnerInstance, PluginError, TrainReport, VecEnv,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use tch::nn::{self, OptimizerConfig};
 use tch::{Kind, Tensor};
 
 /// Multi-objective PPO. Defaults are PGMORL's (docs/algorithms.md, "MOPG").
@@ -136,7 +136,7 @@ pub(crate) fn clipped_surrogate_loss(ratio: &Tensor, adv: &Tensor, clip: f64) ->
 pub struct PpoAgent {
     cfg: Ppo,
     core: Core,
-    opt: nn::Optimizer,
+    opt: FlatAdam,
 }
 
 impl PpoAgent {
@@ -216,19 +216,43 @@ impl PpoAgent {
         let ret_t = mecbench_sdk::nn::matrix(&ret32, rows, m, dev);
 
         let mb_size = (rows / cfg.minibatches).max(1);
+        // Everything a minibatch needs in one matrix, so that a minibatch is one gather:
+        // [obs | actions | old log-density | weighted advantage | returns].
+        let (od, ad) = (self.core.dims.od, self.core.dims.ad);
+        let data = Tensor::cat(
+            &[
+                ev.obs.shallow_clone(),
+                ev.actions.shallow_clone(),
+                old_logp.unsqueeze(1),
+                aw_t.unsqueeze(1),
+                ret_t,
+            ],
+            1,
+        );
+        let cols = [od, ad, 1, 1, m];
         let (mut pl_sum, mut vl_sum, mut count) = (0.0, 0.0, 0usize);
         for _ in 0..cfg.epochs {
             for idx in onpolicy::minibatches(rows, mb_size, &mut self.core.rng) {
                 let ix = Tensor::from_slice(&idx).to_device(dev);
-                let obs = ev.obs.index_select(0, &ix);
-                let act = ev.actions.index_select(0, &ix);
-                let logp_old = old_logp.index_select(0, &ix);
-                let adv_mb = aw_t.index_select(0, &ix);
-                let ret_mb = ret_t.index_select(0, &ix);
+                let mb = data.index_select(0, &ix);
+                let mut start = 0i64;
+                let mut part = |w: usize| {
+                    let t = mb.narrow(1, start, w as i64);
+                    start += w as i64;
+                    t
+                };
+                let (obs, act, logp_old, adv_mb, ret_mb) = (
+                    part(cols[0]),
+                    part(cols[1]),
+                    part(1),
+                    part(1),
+                    part(cols[4]),
+                );
                 let mean = tch::nn::Module::forward(&self.core.actor, &obs);
                 let log_std = self.log_std();
-                let ratio = (gaussian_log_prob(&act, &mean, log_std) - logp_old).exp();
-                let pl = clipped_surrogate_loss(&ratio, &adv_mb, cfg.clip_param);
+                let ratio =
+                    (gaussian_log_prob(&act, &mean, log_std) - logp_old.squeeze_dim(1)).exp();
+                let pl = clipped_surrogate_loss(&ratio, &adv_mb.squeeze_dim(1), cfg.clip_param);
                 let vl = self.core.value_loss(&obs, &ret_mb) * 0.5;
                 let mut loss = &pl + &vl * cfg.value_loss_coef;
                 if cfg.entropy_coef > 0.0 {
@@ -269,13 +293,9 @@ fn check(cfg: &Ppo) -> Result<(), PluginError> {
     Ok(())
 }
 
-fn optimiser(cfg: &Ppo, core: &Core) -> Result<nn::Optimizer, PluginError> {
-    nn::Adam {
-        eps: cfg.eps,
-        ..Default::default()
-    }
-    .build(&core.vs, cfg.lr)
-    .map_err(|e| PluginError::Training(format!("building Adam: {e}")))
+fn optimiser(cfg: &Ppo, core: &Core) -> Result<FlatAdam, PluginError> {
+    FlatAdam::new(&core.vs, AdamConfig::new(cfg.lr).with_eps(cfg.eps))
+        .map_err(|e| PluginError::Training(format!("ppo: building Adam: {e}")))
 }
 
 impl Agent for PpoAgent {
@@ -324,7 +344,9 @@ impl Agent for PpoAgent {
     }
 
     fn load(&mut self, dir: &Path) -> Result<(), PluginError> {
-        self.core.load(dir, "ppo").map(|_| ())
+        self.core.load(dir, "ppo")?;
+        self.opt.relink();
+        Ok(())
     }
 }
 

@@ -6,15 +6,14 @@ use crate::offpolicy::{
     self, bellman_target, critic_loss, finite_opt, hidden_sizes, twin_min, weighted, Batch, Core,
     OffPolicy, Settings, TwinCritic,
 };
-use mecbench_sdk::nn::{
-    gaussian_log_prob, normal_tensor, seeded_init, soft_update, Activation, Mlp,
-};
+use mecbench_sdk::nn::{gaussian_log_prob, normal_tensor, seeded_init, Activation, Mlp};
+use mecbench_sdk::optim::{soft_update_flat, AdamConfig, FlatAdam, FlatStore};
 use mecbench_sdk::{
     validate, Agent, BuildContext, Learner, LearnerInstance, PluginError, TrainReport, VecEnv,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use tch::nn::{self, Module, OptimizerConfig};
+use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
 /// Multi-objective SAC. Defaults: docs/algorithms.md (replay 1e5) and stable-baselines3's SAC
@@ -165,9 +164,11 @@ pub struct SacAgent {
     target: TwinCritic,
     alpha_vs: nn::VarStore,
     log_alpha: Tensor,
-    actor_opt: nn::Optimizer,
-    critic_opt: nn::Optimizer,
-    alpha_opt: nn::Optimizer,
+    actor_opt: FlatAdam,
+    critic_opt: FlatAdam,
+    alpha_opt: FlatAdam,
+    /// The target critics' parameters in one buffer (soft updates in one call).
+    target_flat: FlatStore,
 }
 
 impl SacAgent {
@@ -193,14 +194,14 @@ impl SacAgent {
                 .root()
                 .var("log_alpha", &[1], nn::Init::Const(cfg.ent_coef_init.ln()));
         let opt = |vs: &nn::VarStore| {
-            nn::Adam::default()
-                .build(vs, s.learning_rate)
+            FlatAdam::new(vs, AdamConfig::new(s.learning_rate))
                 .map_err(|e| PluginError::Training(format!("sac: optimiser: {e}")))
         };
         Ok(SacAgent {
             actor_opt: opt(&actor_vs)?,
             critic_opt: opt(&critic_vs)?,
             alpha_opt: opt(&alpha_vs)?,
+            target_flat: FlatStore::new(&target_vs),
             target_entropy: cfg.target_entropy.unwrap_or(-(ad as f64)),
             cfg: cfg.clone(),
             actor_vs,
@@ -319,7 +320,11 @@ impl OffPolicy for SacAgent {
         self.actor_opt.step();
         self.critic_vs.unfreeze();
 
-        soft_update(&mut self.target_vs, &self.critic_vs, self.core.s.tau);
+        soft_update_flat(
+            self.target_flat.params(),
+            self.critic_opt.params(),
+            self.core.s.tau,
+        );
         vec![
             ("critic", c_loss.double_value(&[])),
             ("actor", a_loss.double_value(&[])),
@@ -394,6 +399,10 @@ impl Agent for SacAgent {
         if let Some(te) = extra.get("target_entropy").and_then(|v| v.as_f64()) {
             self.target_entropy = te;
         }
+        self.actor_opt.relink();
+        self.critic_opt.relink();
+        self.alpha_opt.relink();
+        self.target_flat.relink();
         Ok(())
     }
 }

@@ -6,13 +6,14 @@ use crate::offpolicy::{
     self, bellman_target, critic_loss, hidden_sizes, twin_min, weighted, Batch, Core, OffPolicy,
     Settings, TwinCritic,
 };
-use mecbench_sdk::nn::{normal_tensor, seeded_init, soft_update, Activation, Mlp};
+use mecbench_sdk::nn::{normal_tensor, seeded_init, Activation, Mlp};
+use mecbench_sdk::optim::{soft_update_flat, AdamConfig, FlatAdam, FlatStore};
 use mecbench_sdk::{
     validate, Agent, BuildContext, Learner, LearnerInstance, PluginError, TrainReport, VecEnv,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use tch::nn::{self, Module, OptimizerConfig};
+use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
 /// Multi-objective TD3. Defaults: docs/algorithms.md (replay 1e5, smoothing noise 0.2 clipped
@@ -155,8 +156,11 @@ pub struct Td3Agent {
     critic: TwinCritic,
     target_vs: nn::VarStore,
     target: TwinCritic,
-    actor_opt: nn::Optimizer,
-    critic_opt: nn::Optimizer,
+    actor_opt: FlatAdam,
+    critic_opt: FlatAdam,
+    /// The target networks' parameters, each in one buffer (soft updates in one call).
+    target_flat: FlatStore,
+    actor_target_flat: FlatStore,
     /// Mean of the last actor loss (reported between delayed updates).
     last_actor_loss: f64,
 }
@@ -180,13 +184,14 @@ impl Td3Agent {
         let target_vs = nn::VarStore::new(core.device);
         let target = TwinCritic::new(&target_vs.root(), (od, ad, m), s);
         let opt = |vs: &nn::VarStore| {
-            nn::Adam::default()
-                .build(vs, s.learning_rate)
+            FlatAdam::new(vs, AdamConfig::new(s.learning_rate))
                 .map_err(|e| PluginError::Training(format!("td3: optimiser: {e}")))
         };
         Ok(Td3Agent {
             actor_opt: opt(&actor_vs)?,
             critic_opt: opt(&critic_vs)?,
+            target_flat: FlatStore::new(&target_vs),
+            actor_target_flat: FlatStore::new(&actor_target_vs),
             cfg: cfg.clone(),
             actor_vs,
             actor,
@@ -297,8 +302,13 @@ impl OffPolicy for Td3Agent {
             self.actor_opt.step();
             self.critic_vs.unfreeze();
             self.last_actor_loss = a_loss.double_value(&[]);
-            soft_update(&mut self.target_vs, &self.critic_vs, self.core.s.tau);
-            soft_update(&mut self.actor_target_vs, &self.actor_vs, self.core.s.tau);
+            let tau = self.core.s.tau;
+            soft_update_flat(self.target_flat.params(), self.critic_opt.params(), tau);
+            soft_update_flat(
+                self.actor_target_flat.params(),
+                self.actor_opt.params(),
+                tau,
+            );
         }
         vec![
             ("critic", c_loss.double_value(&[])),
@@ -370,7 +380,12 @@ impl Agent for Td3Agent {
                     ("critic_target", &mut self.target_vs),
                 ],
             )
-            .map(|_| ())
+            .map(|_| ())?;
+        self.actor_opt.relink();
+        self.critic_opt.relink();
+        self.target_flat.relink();
+        self.actor_target_flat.relink();
+        Ok(())
     }
 }
 

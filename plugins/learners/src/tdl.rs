@@ -7,12 +7,13 @@
 
 use crate::onpolicy::{self, invalid, Core};
 use mecbench_sdk::nn::Activation;
+use mecbench_sdk::optim::{AdamConfig, FlatAdam};
 use mecbench_sdk::{
     validate, Agent, BuildContext, Learner, LearnerInstance, PluginError, TrainReport, VecEnv,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use tch::nn::{self, Module, OptimizerConfig};
+use tch::nn::Module;
 use tch::{Kind, Tensor};
 
 /// Target distribution learning, direct method. Defaults are the reference code's
@@ -210,7 +211,7 @@ pub(crate) fn sigma_update(sigma: &[f64], sigma_old: &[f64], phi: f64) -> Vec<f6
 pub struct TdlAgent {
     cfg: Tdl,
     core: Core,
-    opt: nn::Optimizer,
+    opt: FlatAdam,
     /// The state-independent standard deviation sigma, per action dimension.
     sigma: Vec<f64>,
 }
@@ -319,10 +320,9 @@ impl TdlAgent {
     }
 }
 
-fn optimiser(cfg: &Tdl, core: &Core) -> Result<nn::Optimizer, PluginError> {
-    nn::Adam::default()
-        .build(&core.vs, cfg.lr)
-        .map_err(|e| PluginError::Training(format!("building Adam: {e}")))
+fn optimiser(cfg: &Tdl, core: &Core) -> Result<FlatAdam, PluginError> {
+    FlatAdam::new(&core.vs, AdamConfig::new(cfg.lr))
+        .map_err(|e| PluginError::Training(format!("tdl: building Adam: {e}")))
 }
 
 /// What `agent.json` keeps beyond the shared state.
@@ -380,6 +380,7 @@ impl Agent for TdlAgent {
 
     fn load(&mut self, dir: &Path) -> Result<(), PluginError> {
         let extra = self.core.load(dir, "tdl")?;
+        self.opt.relink();
         let x: TdlExtra = serde_json::from_value(extra)
             .map_err(|e| PluginError::Io(format!("{}: {e}", dir.display())))?;
         if x.sigma.len() != self.core.dims.ad {

@@ -10,6 +10,7 @@ pub mod error;
 pub mod learner;
 pub mod mo;
 pub mod nn;
+pub mod optim;
 pub mod registry;
 pub mod rng;
 pub mod scheduler;

@@ -1,0 +1,424 @@
+//! Adam over one contiguous parameter buffer.
+//!
+//! The learners' networks are small (64-64 MLPs), so libtorch's per-call overhead, not
+//! arithmetic, sets their update speed on a CPU. tch's `nn::Optimizer` steps libtorch's Adam
+//! tensor by tensor (about eight calls per tensor) and clips gradients with three calls per
+//! tensor. [`FlatAdam`] instead moves every variable of a `VarStore` into one flat buffer (each
+//! variable becomes a view of it, so the modules that hold them see no change) and every
+//! gradient into a second one; zeroing, the gradient norm, clipping and the Adam step are then a
+//! fixed handful of calls however many tensors the networks have. The arithmetic is libtorch's
+//! Adam (`torch::optim::Adam`, no weight decay, no AMSGrad) with the moment updates written
+//! as lerps, equal up to rounding.
+
+use tch::nn::VarStore;
+use tch::{Kind, Tensor};
+
+/// Adam's hyperparameters (libtorch's defaults: betas (0.9, 0.999), eps 1e-8).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AdamConfig {
+    /// Step size.
+    pub lr: f64,
+    /// Decay of the first moment.
+    pub beta1: f64,
+    /// Decay of the second moment.
+    pub beta2: f64,
+    /// Added to the root of the second moment.
+    pub eps: f64,
+}
+
+impl AdamConfig {
+    /// libtorch's defaults with step size `lr`.
+    pub fn new(lr: f64) -> Self {
+        AdamConfig {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        }
+    }
+
+    /// The same with another epsilon.
+    pub fn with_eps(self, eps: f64) -> Self {
+        AdamConfig { eps, ..self }
+    }
+}
+
+/// Adam over all variables of one `VarStore`, kept in one flat buffer (see the module docs).
+///
+/// Build it after the store's variables exist; it keeps their current values. Copying values
+/// into the variables in place (`VarStore::copy`, `VarStore::load` of the same kind) keeps the
+/// buffer in use; call [`FlatAdam::relink`] after anything that may replace a variable's
+/// storage.
+pub struct FlatAdam {
+    cfg: AdamConfig,
+    /// The variables, ordered by name, each a view of `params`.
+    vars: Vec<Tensor>,
+    /// All parameters, in the order of `vars`.
+    params: Tensor,
+    /// All gradients, in the same order; each variable's `.grad` is a view of it.
+    grads: Tensor,
+    exp_avg: Tensor,
+    exp_avg_sq: Tensor,
+    steps: u64,
+}
+
+/// The variables of `vs` ordered by name, so that two stores built alike line up.
+fn sorted_vars(vs: &VarStore) -> Vec<Tensor> {
+    let mut named: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+    named.sort_by(|a, b| a.0.cmp(&b.0));
+    named.into_iter().map(|(_, t)| t).collect()
+}
+
+/// Points every tensor of `vars` at its segment of the flat `buffer` (values copied first).
+fn alias(vars: &[Tensor], buffer: &Tensor, copy_values: bool) {
+    tch::no_grad(|| {
+        let mut off = 0i64;
+        for v in vars {
+            let n = v.numel() as i64;
+            let view = buffer.narrow(0, off, n).view(v.size().as_slice());
+            if copy_values {
+                let mut dst = view.shallow_clone();
+                dst.copy_(v);
+            }
+            let mut v = v.shallow_clone();
+            v.set_data(&view);
+            off += n;
+        }
+    });
+}
+
+impl FlatAdam {
+    /// Adam over every variable of `vs` (all must be trainable floats on one device).
+    pub fn new(vs: &VarStore, cfg: AdamConfig) -> Result<FlatAdam, String> {
+        let vars = sorted_vars(vs);
+        if vars.is_empty() {
+            return Err("the parameter store is empty".into());
+        }
+        if let Some(v) = vars.iter().find(|v| v.kind() != Kind::Float) {
+            return Err(format!("a parameter of kind {:?}, not f32", v.kind()));
+        }
+        let total: i64 = vars.iter().map(|v| v.numel() as i64).sum();
+        let opts = (Kind::Float, vs.device());
+        let params = Tensor::zeros([total], opts);
+        alias(&vars, &params, true);
+        // Give every variable a gradient (a backward pass through all of them, times zero),
+        // then move those gradients into the flat gradient buffer.
+        let grads = Tensor::zeros([total], opts);
+        let probe = vars
+            .iter()
+            .map(|v| v.sum(Kind::Float))
+            .reduce(|a, b| a + b)
+            .map(|s| s * 0.0);
+        if let Some(p) = probe {
+            p.f_backward().map_err(|e| e.to_string())?;
+        }
+        let grad_handles: Vec<Tensor> = vars.iter().map(|v| v.grad()).collect();
+        if grad_handles.iter().any(|g| !g.defined()) {
+            return Err("a parameter does not require gradients".into());
+        }
+        tch::no_grad(|| {
+            let mut off = 0i64;
+            for g in &grad_handles {
+                let n = g.numel() as i64;
+                let view = grads.narrow(0, off, n).view(g.size().as_slice());
+                let mut g = g.shallow_clone();
+                let _ = g.set_source_tensor_(&view);
+                off += n;
+            }
+        });
+        let _ = grads.shallow_clone().zero_();
+        Ok(FlatAdam {
+            cfg,
+            vars,
+            exp_avg: Tensor::zeros([total], opts),
+            exp_avg_sq: Tensor::zeros([total], opts),
+            params,
+            grads,
+            steps: 0,
+        })
+    }
+
+    /// Points the variables at the flat buffer again, keeping their current values (after a
+    /// load that may have replaced their storage).
+    pub fn relink(&mut self) {
+        alias(&self.vars, &self.params, true);
+    }
+
+    /// Sets every gradient to zero (one call).
+    pub fn zero_grad(&mut self) {
+        let _ = self.grads.zero_();
+    }
+
+    /// The Euclidean norm of all gradients together.
+    pub fn grad_norm(&self) -> f64 {
+        self.grads.norm().double_value(&[])
+    }
+
+    /// Scales the gradients so that their joint norm is at most `max` (PyTorch's
+    /// `clip_grad_norm_`: the factor is max / (norm + 1e-6) when that is below 1).
+    pub fn clip_grad_norm(&mut self, max: f64) {
+        let coef = max / (self.grad_norm() + 1e-6);
+        if coef < 1.0 {
+            let _ = self.grads.g_mul_scalar_(coef);
+        }
+    }
+
+    /// The step size.
+    pub fn lr(&self) -> f64 {
+        self.cfg.lr
+    }
+
+    /// Changes the step size (learning-rate schedules).
+    pub fn set_lr(&mut self, lr: f64) {
+        self.cfg.lr = lr;
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// One Adam step on the current gradients, with libtorch's bias corrections.
+    pub fn step(&mut self) {
+        self.steps += 1;
+        let AdamConfig {
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } = self.cfg;
+        let t = self.steps as i32;
+        let bc1 = 1.0 - beta1.powi(t);
+        let bc2 = 1.0 - beta2.powi(t);
+        tch::no_grad(|| {
+            let g = &self.grads;
+            // m = beta1 m + (1 - beta1) g and v = beta2 v + (1 - beta2) g^2, as lerps.
+            let _ = self.exp_avg.lerp_(g, 1.0 - beta1);
+            let _ = self.exp_avg_sq.lerp_(&g.square(), 1.0 - beta2);
+            // p -= lr / bc1 * m / (sqrt(v) / sqrt(bc2) + eps)
+            let denom = (self.exp_avg_sq.sqrt() / bc2.sqrt()) + eps;
+            let _ = self.params.addcdiv_(&(&self.exp_avg * (-lr / bc1)), &denom);
+        });
+    }
+
+    /// All parameters as one flat tensor (a view of the variables' storage), for updates that
+    /// act on every parameter at once, such as [`soft_update_flat`].
+    pub fn params(&self) -> &Tensor {
+        &self.params
+    }
+
+    /// All gradients as one flat tensor.
+    pub fn grads(&self) -> &Tensor {
+        &self.grads
+    }
+}
+
+/// The variables of a store that is never trained by an optimiser (a target network) in one
+/// flat buffer, so that a soft update is one call; the variables become views of it.
+pub struct FlatStore {
+    vars: Vec<Tensor>,
+    buffer: Tensor,
+}
+
+impl FlatStore {
+    /// Moves the variables of `vs` into one buffer, keeping their values.
+    pub fn new(vs: &VarStore) -> FlatStore {
+        let vars = sorted_vars(vs);
+        let total: i64 = vars.iter().map(|v| v.numel() as i64).sum();
+        let buffer = Tensor::zeros([total], (Kind::Float, vs.device()));
+        alias(&vars, &buffer, true);
+        FlatStore { vars, buffer }
+    }
+
+    /// All values as one flat tensor, in name order.
+    pub fn params(&self) -> &Tensor {
+        &self.buffer
+    }
+
+    /// Points the variables at the buffer again, keeping their values (see
+    /// [`FlatAdam::relink`]).
+    pub fn relink(&mut self) {
+        alias(&self.vars, &self.buffer, true);
+    }
+}
+
+/// Soft update of flat parameters: target = (1 - tau) target + tau source, in one call.
+pub fn soft_update_flat(target: &Tensor, source: &Tensor, tau: f64) {
+    tch::no_grad(|| {
+        let _ = target.shallow_clone().lerp_(source, tau);
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{seeded_init, Activation, Mlp};
+    use crate::SimRng;
+    use rand::SeedableRng;
+    use tch::nn::{Module, OptimizerConfig};
+    use tch::Device;
+
+    fn values(t: &Tensor) -> Vec<f32> {
+        crate::nn::to_vec(t)
+    }
+
+    fn net(seed: u64) -> (VarStore, Mlp) {
+        let vs = VarStore::new(Device::Cpu);
+        let mlp = Mlp::new(&(vs.root() / "pi"), 3, &[5, 4], 2, Activation::Tanh);
+        seeded_init(&vs, &mut SimRng::seed_from_u64(seed), &[], 1.0);
+        (vs, mlp)
+    }
+
+    fn loss(mlp: &Mlp) -> Tensor {
+        let x = Tensor::from_slice(&[0.5f32, -1.0, 2.0, 0.1, 0.3, -0.7]).view([2, 3]);
+        mlp.forward(&x).square().sum(Kind::Float)
+    }
+
+    /// First step by hand: m_hat = g and v_hat = g^2, so p1 = p0 - lr g / (|g| + eps).
+    #[test]
+    fn first_step_by_hand() {
+        let vs = VarStore::new(Device::Cpu);
+        let p = vs.root().var("p", &[2], tch::nn::Init::Const(1.0));
+        let mut opt = FlatAdam::new(&vs, AdamConfig::new(0.1)).unwrap();
+        opt.zero_grad();
+        (&p * Tensor::from_slice(&[3.0f32, -0.5]))
+            .sum(Kind::Float)
+            .backward();
+        assert_eq!(values(opt.grads()), vec![3.0, -0.5]);
+        opt.step();
+        let want = [
+            1.0 - 0.1 * 3.0 / (3.0 + 1e-8),
+            1.0 + 0.1 * 0.5 / (0.5 + 1e-8),
+        ];
+        for (got, want) in values(&p).iter().zip(want) {
+            assert!((*got as f64 - want).abs() < 1e-6, "{got} vs {want}");
+        }
+    }
+
+    /// The variables and their gradients live in the flat buffers: a backward pass fills the
+    /// flat gradient in name order, and a step moves what the module computes with.
+    #[test]
+    fn variables_and_gradients_are_views_of_the_buffers() {
+        let (vs, mlp) = net(3);
+        let mut opt = FlatAdam::new(&vs, AdamConfig::new(1e-2)).unwrap();
+        opt.zero_grad();
+        loss(&mlp).backward();
+        let mut names: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+        names.sort_by(|a, b| a.0.cmp(&b.0));
+        let by_var: Vec<f32> = names.iter().flat_map(|(_, t)| values(&t.grad())).collect();
+        assert_eq!(by_var, values(opt.grads()));
+        assert!(by_var.iter().any(|&g| g != 0.0));
+        let before = loss(&mlp).double_value(&[]);
+        for _ in 0..20 {
+            opt.zero_grad();
+            loss(&mlp).backward();
+            opt.step();
+        }
+        let by_var: Vec<f32> = names.iter().flat_map(|(_, t)| values(t)).collect();
+        assert_eq!(by_var, values(opt.params()));
+        assert!(loss(&mlp).double_value(&[]) < before);
+    }
+
+    /// Five steps agree with tch's (libtorch's) Adam on the same network.
+    #[test]
+    fn agrees_with_libtorch_adam() {
+        let (vs_a, mlp_a) = net(5);
+        let (vs_b, mlp_b) = net(5);
+        let mut flat = FlatAdam::new(&vs_a, AdamConfig::new(1e-2)).unwrap();
+        let mut reference = tch::nn::Adam::default().build(&vs_b, 1e-2).unwrap();
+        for _ in 0..5 {
+            flat.zero_grad();
+            loss(&mlp_a).backward();
+            flat.step();
+            reference.zero_grad();
+            loss(&mlp_b).backward();
+            reference.step();
+        }
+        let (a, b) = (vs_a.variables(), vs_b.variables());
+        for (name, t) in &a {
+            for (x, y) in values(t).iter().zip(values(&b[name])) {
+                assert!(
+                    (x - y).abs() <= 1e-6 * (1.0 + y.abs()),
+                    "{name}: {x} vs {y}"
+                );
+            }
+        }
+    }
+
+    /// Clipping scales the gradient (3, 4) of norm 5 to norm 1: (0.6, 0.8); a norm under the
+    /// bound is left alone.
+    #[test]
+    fn clips_the_joint_gradient_norm() {
+        let vs = VarStore::new(Device::Cpu);
+        let a = vs.root().var("a", &[1], tch::nn::Init::Const(0.0));
+        let b = vs.root().var("b", &[1], tch::nn::Init::Const(0.0));
+        let mut opt = FlatAdam::new(&vs, AdamConfig::new(0.1)).unwrap();
+        opt.zero_grad();
+        (&a * 3.0 + &b * 4.0).sum(Kind::Float).backward();
+        assert!((opt.grad_norm() - 5.0).abs() < 1e-6);
+        opt.clip_grad_norm(10.0);
+        assert_eq!(values(opt.grads()), vec![3.0, 4.0]);
+        opt.clip_grad_norm(1.0);
+        let g = values(opt.grads());
+        assert!(
+            (g[0] - 0.6).abs() < 1e-6 && (g[1] - 0.8).abs() < 1e-6,
+            "{g:?}"
+        );
+    }
+
+    /// Copying or loading values into the variables keeps them in the buffer (after `relink`).
+    #[test]
+    fn copy_and_load_keep_the_buffer() {
+        let (vs_src, _) = net(7);
+        let (mut vs, mlp) = net(8);
+        let mut opt = FlatAdam::new(&vs, AdamConfig::new(1e-2)).unwrap();
+        vs.copy(&vs_src).unwrap();
+        let src: Vec<f32> = {
+            let mut v: Vec<(String, Tensor)> = vs_src.variables().into_iter().collect();
+            v.sort_by(|a, b| a.0.cmp(&b.0));
+            v.iter().flat_map(|(_, t)| values(t)).collect()
+        };
+        assert_eq!(values(opt.params()), src);
+        let dir = std::env::temp_dir().join(format!("mecbench-optim-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("m.ot");
+        let (vs_other, _) = net(9);
+        vs_other.save(&file).unwrap();
+        vs.load(&file).unwrap();
+        opt.relink();
+        let other: Vec<f32> = {
+            let mut v: Vec<(String, Tensor)> = vs_other.variables().into_iter().collect();
+            v.sort_by(|a, b| a.0.cmp(&b.0));
+            v.iter().flat_map(|(_, t)| values(t)).collect()
+        };
+        assert_eq!(values(opt.params()), other);
+        opt.zero_grad();
+        loss(&mlp).backward();
+        opt.step();
+        let mut v: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        let now: Vec<f32> = v.iter().flat_map(|(_, t)| values(t)).collect();
+        assert_eq!(now, values(opt.params()));
+        assert_ne!(now, other);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// A flattened target store moves by one lerp: (1 - tau) t + tau s.
+    #[test]
+    fn soft_update_of_a_flat_store() {
+        let (src, _) = net(1);
+        let (target, _) = net(2);
+        let s = FlatStore::new(&src);
+        let t = FlatStore::new(&target);
+        let (s, t) = (s.params(), t.params());
+        let (s0, t0) = (values(s), values(t));
+        soft_update_flat(t, s, 0.25);
+        for ((x, a), b) in values(t).iter().zip(&t0).zip(&s0) {
+            assert!((x - (0.75 * a + 0.25 * b)).abs() < 1e-6);
+        }
+        let mut v: Vec<(String, Tensor)> = target.variables().into_iter().collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        let by_var: Vec<f32> = v.iter().flat_map(|(_, t)| values(t)).collect();
+        assert_eq!(by_var, values(t));
+    }
+}
