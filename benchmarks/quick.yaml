@@ -1,4 +1,4 @@
-# The paper's comparison at a budget this 2-core machine runs in about eight minutes: the four
+# The paper's comparison at a budget this 2-core machine runs in about nine minutes: the four
 # DRL methods inside the evolutionary framework (EMODRL) and the three greedy baselines, on the
 # paper's environment (N = 10 GDs, T = 300 one-second slots), 3 seeds. Every method of a seed
 # sees the same GD map and the same evaluation episodes, and the suite's hypervolume uses one

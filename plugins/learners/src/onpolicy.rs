@@ -18,13 +18,13 @@
 //! call. Everything the update needs (old means, values, log-densities) is then recomputed in
 //! one batched libtorch call, so the update sees exactly the network it trains.
 
-use mecbench_sdk::nn::{self as snn, Activation, Mlp, RunningMeanStd};
+use mecbench_sdk::nn::{self as snn, Activation, RunningMeanStd, StackedMlp};
 use mecbench_sdk::{BuildContext, PluginError, SimRng, VecEnv};
 use rand::seq::SliceRandom;
 use serde::de::{Deserializer, Error as _};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use tch::nn::{Module, VarStore};
+use tch::nn::VarStore;
 use tch::{Device, Tensor};
 
 /// Normalised observations are clipped to +-this.
@@ -195,11 +195,15 @@ pub(crate) struct CpuMlp {
 }
 
 impl CpuMlp {
-    /// Copies the layers `{prefix}.l0 .. l{depth-1}` out of `vs`.
-    pub(crate) fn from_vs(
+    /// Copies member `member` of the stacked layers `{prefix}.l0 .. l{depth-1}` (weights
+    /// `[k, in, out]`, biases `[k, 1, out]`, see [`ActorCritic`]) out of `vs`, keeping the
+    /// first `outputs` outputs of the last layer.
+    pub(crate) fn from_stacked(
         vs: &VarStore,
         prefix: &str,
+        member: i64,
         depth: usize,
+        outputs: usize,
         act: Activation,
     ) -> Result<Self, PluginError> {
         let vars = vs.variables();
@@ -210,12 +214,17 @@ impl CpuMlp {
                     PluginError::Training(format!("missing variable {prefix}.l{i}.{what}"))
                 })
             };
-            let w = get("weight")?;
-            let b = get("bias")?;
+            // [in, out] of the member, as [out, in] row-major.
+            let mut w = get("weight")?.select(0, member).transpose(0, 1);
+            let mut b = get("bias")?.select(0, member).view(-1);
+            if i + 1 == depth {
+                w = w.narrow(0, 0, outputs as i64);
+                b = b.narrow(0, 0, outputs as i64);
+            }
             let size = w.size();
             layers.push((
-                snn::to_vec(w),
-                snn::to_vec(b),
+                snn::to_vec(&w),
+                snn::to_vec(&b),
                 size[1] as usize,
                 size[0] as usize,
             ));
@@ -253,6 +262,55 @@ impl CpuMlp {
     }
 }
 
+/// The actor (the Gaussian's mean, `ad` outputs) and the vector critic (`m` outputs) as one
+/// [`StackedMlp`] of two members under `ac`: member 0 is the actor, member 1 the critic, both
+/// `od -> hidden -> max(ad, m)`; the columns past a member's own outputs are never used (their
+/// gradients are zero). They are still two separate networks, with the same layers and
+/// initialisation as two `Mlp`s, but one batched product per layer evaluates both: about half
+/// the libtorch calls forward and backward, which is what a small network's update costs on a
+/// CPU (docs/design.md, "Speed floor").
+pub(crate) struct ActorCritic {
+    net: StackedMlp,
+    ad: i64,
+    m: i64,
+    out: i64,
+}
+
+impl ActorCritic {
+    /// The variable prefix.
+    pub(crate) const PREFIX: &'static str = "ac";
+
+    fn new(vs: &VarStore, dims: Dims, hidden: &[usize], act: Activation) -> Self {
+        let out = dims.ad.max(dims.m);
+        let net = StackedMlp::new(&(vs.root() / Self::PREFIX), 2, dims.od, hidden, out, act);
+        ActorCritic {
+            net,
+            ad: dims.ad as i64,
+            m: dims.m as i64,
+            out: out as i64,
+        }
+    }
+
+    /// Means `[B, ad]` and values `[B, m]` of observations `[B, od]`.
+    pub(crate) fn forward(&self, obs: &Tensor) -> (Tensor, Tensor) {
+        let y = self.net.forward(obs);
+        let take = |k: i64, w: i64| {
+            let t = y.select(0, k);
+            if w == self.out {
+                t
+            } else {
+                t.narrow(1, 0, w)
+            }
+        };
+        (take(0, self.ad), take(1, self.m))
+    }
+
+    /// The values alone.
+    pub(crate) fn values(&self, obs: &Tensor) -> Tensor {
+        self.forward(obs).1
+    }
+}
+
 /// Dimensions of an agent's problem.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct Dims {
@@ -287,13 +345,12 @@ impl Normalisers {
     }
 }
 
-/// The state both on-policy agents share: actor `pi` (mean), vector critic `vf`, normalisers,
-/// the agent's RNG and weight.
+/// The state both on-policy agents share: the actor (mean) and vector critic ([`ActorCritic`]),
+/// normalisers, the agent's RNG and weight.
 pub(crate) struct Core {
     pub device: Device,
     pub vs: VarStore,
-    pub actor: Mlp,
-    pub critic: Mlp,
+    pub ac: ActorCritic,
     /// PPO's state-independent log-std (a trainable variable); TDL keeps its sigma outside.
     pub log_std: Option<Tensor>,
     pub cpu_actor: CpuMlp,
@@ -396,12 +453,14 @@ impl Core {
             ctx.weight.clone(),
         )?;
         let depth = hidden.len() + 1;
-        snn::seeded_init(
-            &core.vs,
-            &mut core.rng,
-            &[&snn::last_layer("pi", depth)],
-            0.01,
-        );
+        snn::seeded_init(&core.vs, &mut core.rng, &[], 1.0);
+        // The actor's last layer starts 100 times smaller (a near-zero initial mean action).
+        let last = format!("{}.weight", snn::last_layer(ActorCritic::PREFIX, depth));
+        if let Some(w) = core.vs.variables().get(&last) {
+            tch::no_grad(|| {
+                let _ = w.select(0, 0).g_mul_scalar_(0.01);
+            });
+        }
         core.refresh_cpu()?;
         Ok(core)
     }
@@ -418,16 +477,14 @@ impl Core {
     ) -> Result<Self, PluginError> {
         let vs = VarStore::new(device);
         let root = vs.root();
-        let actor = Mlp::new(&(&root / "pi"), dims.od, hidden, dims.ad, activation);
-        let critic = Mlp::new(&(&root / "vf"), dims.od, hidden, dims.m, activation);
+        let ac = ActorCritic::new(&vs, dims, hidden, activation);
         let log_std = log_std_init
             .map(|v| root.var_copy("log_std", &Tensor::from_slice(&vec![v as f32; dims.ad])));
-        let cpu_actor = CpuMlp::from_vs(&vs, "pi", hidden.len() + 1, activation)?;
+        let cpu_actor = Self::cpu_copy(&vs, dims, hidden, activation)?;
         Ok(Core {
             device,
             vs,
-            actor,
-            critic,
+            ac,
             log_std,
             cpu_actor,
             norm: Normalisers::new(dims),
@@ -443,8 +500,25 @@ impl Core {
 
     /// Re-reads the CPU copy of the actor after its parameters changed.
     pub(crate) fn refresh_cpu(&mut self) -> Result<(), PluginError> {
-        self.cpu_actor = CpuMlp::from_vs(&self.vs, "pi", self.hidden.len() + 1, self.activation)?;
+        self.cpu_actor = Self::cpu_copy(&self.vs, self.dims, &self.hidden, self.activation)?;
         Ok(())
+    }
+
+    /// The actor member of the stacked network as a [`CpuMlp`].
+    fn cpu_copy(
+        vs: &VarStore,
+        dims: Dims,
+        hidden: &[usize],
+        activation: Activation,
+    ) -> Result<CpuMlp, PluginError> {
+        CpuMlp::from_stacked(
+            vs,
+            ActorCritic::PREFIX,
+            0,
+            hidden.len() + 1,
+            dims.ad,
+            activation,
+        )
     }
 
     /// A copy for a child task: the same parameters (`VarStore::copy`), normalisers and
@@ -586,7 +660,7 @@ impl Core {
         let Dims { od, m, .. } = self.dims;
         let v = tch::no_grad(|| {
             let x = snn::matrix(obs, rows.len(), od, self.device);
-            snn::to_vec(&self.critic.forward(&x))
+            snn::to_vec(&self.ac.values(&x))
         });
         for (j, &row) in rows.iter().enumerate() {
             for k in 0..m {
@@ -602,10 +676,9 @@ impl Core {
         tch::no_grad(|| {
             let obs = snn::matrix(&ro.obs, rows, od, self.device);
             let actions = snn::matrix(&ro.actions, rows, ad, self.device);
-            let means = self.actor.forward(&obs);
-            let values = self.critic.forward(&obs);
+            let (means, values) = self.ac.forward(&obs);
             let last = snn::matrix(&ro.last_obs, ro.n, od, self.device);
-            let last_values = self.critic.forward(&last);
+            let last_values = self.ac.values(&last);
             let to64 = |t: &Tensor| {
                 snn::to_vec(t)
                     .into_iter()
@@ -623,14 +696,11 @@ impl Core {
         })
     }
 
-    /// Sum over objectives of the batch-mean squared error of the vector critic on `obs`
-    /// against `returns` (rows x m).
-    pub(crate) fn value_loss(&self, obs: &Tensor, returns: &Tensor) -> Tensor {
+    /// Sum over objectives of the batch-mean squared error of the critic's `values` against
+    /// `returns` (rows x m).
+    pub(crate) fn value_loss(&self, values: &Tensor, returns: &Tensor) -> Tensor {
         // m times the mean over all entries: one fused call instead of four.
-        self.critic
-            .forward(obs)
-            .mse_loss(returns, tch::Reduction::Mean)
-            * self.dims.m as f64
+        values.mse_loss(returns, tch::Reduction::Mean) * self.dims.m as f64
     }
 
     /// Writes the parameters (`model.ot`) and `agent.json` (normalisers, weight, iteration and
@@ -962,7 +1032,7 @@ mod tests {
         assert_eq!(cut.dones, end.dones);
         let mut x = [3.0f32];
         core.norm.obs.normalise(&mut x, OBS_CLIP);
-        let v = snn::to_vec(&core.critic.forward(&snn::matrix(&x, 1, 1, Device::Cpu)));
+        let v = snn::to_vec(&core.ac.values(&snn::matrix(&x, 1, 1, Device::Cpu)));
         for row in 0..3 {
             for (k, &vk) in v.iter().enumerate() {
                 let d = cut.rewards[row * 2 + k] - end.rewards[row * 2 + k];
@@ -979,18 +1049,55 @@ mod tests {
         );
     }
 
+    /// The CPU copy computes the actor member of the stacked network; the critic member is a
+    /// network of its own (its outputs differ), and an actor with more outputs than the critic
+    /// (ad 3 > m 2) keeps exactly its own.
     #[test]
     fn cpu_forward_matches_libtorch() {
         let vs = VarStore::new(Device::Cpu);
-        let mlp = Mlp::new(&(vs.root() / "pi"), 3, &[5, 4], 2, Activation::Tanh);
+        let dims = Dims { od: 3, ad: 3, m: 2 };
+        let ac = ActorCritic::new(&vs, dims, &[5, 4], Activation::Tanh);
         snn::seeded_init(&vs, &mut SimRng::seed_from_u64(1), &[], 1.0);
-        let cpu = CpuMlp::from_vs(&vs, "pi", 3, Activation::Tanh).unwrap();
+        let cpu =
+            CpuMlp::from_stacked(&vs, ActorCritic::PREFIX, 0, 3, 3, Activation::Tanh).unwrap();
         let x = [0.1f32, -0.5, 2.0, 1.0, 0.0, -1.0];
         let mut out = Vec::new();
         cpu.forward(&x, 2, &mut out);
-        let t = snn::to_vec(&mlp.forward(&snn::matrix(&x, 2, 3, Device::Cpu)));
+        let (mean, values) = ac.forward(&snn::matrix(&x, 2, 3, Device::Cpu));
+        assert_eq!((mean.size(), values.size()), (vec![2, 3], vec![2, 2]));
+        let t = snn::to_vec(&mean);
+        assert_eq!(out.len(), 6);
         for (a, b) in out.iter().zip(&t) {
             assert!((a - b).abs() < 1e-5, "{a} vs {b}");
         }
+        let critic =
+            CpuMlp::from_stacked(&vs, ActorCritic::PREFIX, 1, 3, 2, Activation::Tanh).unwrap();
+        critic.forward(&x, 2, &mut out);
+        let v = snn::to_vec(&values);
+        for (a, b) in out.iter().zip(&v) {
+            assert!((a - b).abs() < 1e-5, "{a} vs {b}");
+        }
+        assert_ne!(&t[..2], &v[..2]);
+    }
+
+    /// Only the actor's last layer starts small: its weights are 0.01 times a draw of the
+    /// critic's range, the critic's are not scaled.
+    #[test]
+    fn actor_last_layer_starts_small() {
+        let env = testutil::clock(3, false)();
+        let ctx = BuildContext {
+            obs_dim: env.obs_dim(),
+            act_dim: env.act_dim(),
+            num_objectives: env.num_objectives(),
+            weight: vec![1.0; env.num_objectives()],
+            seed: 4,
+            cuda: false,
+        };
+        let core = Core::new("ppo", &ctx, &[8, 8], Activation::Tanh, Some(0.0)).unwrap();
+        let w = &core.vs.variables()["ac.l2.weight"];
+        let max = |k: i64| w.select(0, k).abs().max().double_value(&[]);
+        // Uniform in +-sqrt(1/8) = +-0.354 (critic), +-0.00354 (actor).
+        assert!(max(0) <= 0.01 * (1.0f64 / 8.0).sqrt() + 1e-7, "{}", max(0));
+        assert!(max(1) > 0.1, "{}", max(1));
     }
 }

@@ -5,7 +5,7 @@
 //! normalisation (see `onpolicy`).
 
 use crate::onpolicy::{self, invalid, Core};
-use mecbench_sdk::nn::{gaussian_log_prob, Activation};
+use mecbench_sdk::nn::Activation;
 use mecbench_sdk::optim::{AdamConfig, FlatAdam};
 use mecbench_sdk::{
     validate, Agent, BuildContext, Learner, LearnerInstance, PluginError, TrainReport, VecEnv,
@@ -132,6 +132,16 @@ pub(crate) fn clipped_surrogate_loss(ratio: &Tensor, adv: &Tensor, clip: f64) ->
     -surr1.minimum(&surr2).mean(Kind::Float)
 }
 
+/// The log-density of a diagonal Gaussian without its constant, per row (`[B, 1]`):
+/// -0.5 sum(((a - mu) / sigma)^2) - sum(log sigma). Ratios of densities need no constant.
+pub(crate) fn log_density(actions: &Tensor, mean: &Tensor, log_std: &Tensor) -> Tensor {
+    ((actions - mean) / log_std.exp())
+        .square()
+        .sum_dim_intlist(-1, true, Kind::Float)
+        * -0.5
+        - log_std.sum(Kind::Float)
+}
+
 /// A PPO agent built by [`Ppo`].
 pub struct PpoAgent {
     cfg: Ppo,
@@ -172,7 +182,7 @@ impl PpoAgent {
         let ro = self.core.collect(envs, steps, &sigma, cfg.gamma);
         let ev = self.core.evaluate(&ro);
         let rows = ro.len();
-        let old_logp = tch::no_grad(|| gaussian_log_prob(&ev.actions, &ev.means, self.log_std()));
+        let old_logp = tch::no_grad(|| log_density(&ev.actions, &ev.means, self.log_std()));
 
         let (adv, returns) = if cfg.use_gae {
             let adv = onpolicy::gae(
@@ -216,45 +226,49 @@ impl PpoAgent {
         let ret_t = mecbench_sdk::nn::matrix(&ret32, rows, m, dev);
 
         let mb_size = (rows / cfg.minibatches).max(1);
-        // Everything a minibatch needs in one matrix, so that a minibatch is one gather:
+        // Everything a minibatch needs in one matrix:
         // [obs | actions | old log-density | weighted advantage | returns].
         let (od, ad) = (self.core.dims.od, self.core.dims.ad);
         let data = Tensor::cat(
             &[
                 ev.obs.shallow_clone(),
                 ev.actions.shallow_clone(),
-                old_logp.unsqueeze(1),
+                old_logp,
                 aw_t.unsqueeze(1),
                 ret_t,
             ],
             1,
         );
-        let cols = [od, ad, 1, 1, m];
+        // The critic's loss 0.5 * sum over objectives of the batch-mean squared error is
+        // m * 0.5 * (mean over all entries), one fused call; its weight folded in.
+        let vl_scale = m as f64 * 0.5;
         let (mut pl_sum, mut vl_sum, mut count) = (0.0, 0.0, 0usize);
         for _ in 0..cfg.epochs {
-            for idx in onpolicy::minibatches(rows, mb_size, &mut self.core.rng) {
-                let ix = Tensor::from_slice(&idx).to_device(dev);
-                let mb = data.index_select(0, &ix);
-                let mut start = 0i64;
-                let mut part = |w: usize| {
-                    let t = mb.narrow(1, start, w as i64);
-                    start += w as i64;
-                    t
-                };
-                let (obs, act, logp_old, adv_mb, ret_mb) = (
-                    part(cols[0]),
-                    part(cols[1]),
-                    part(1),
-                    part(1),
-                    part(cols[4]),
-                );
-                let mean = tch::nn::Module::forward(&self.core.actor, &obs);
+            // One gather per epoch: the epoch's shuffle (cut into minibatches, the remainder
+            // dropped) laid out in order, so that each minibatch is a slice of it.
+            let order: Vec<i64> = onpolicy::minibatches(rows, mb_size, &mut self.core.rng)
+                .into_iter()
+                .flatten()
+                .collect();
+            let size = (order.len() as i64).min(mb_size as i64);
+            let shuffled = data.index_select(0, &Tensor::from_slice(&order).to_device(dev));
+            let mut start = 0i64;
+            let mut column = |w: usize| {
+                let t = shuffled.narrow(1, start, w as i64);
+                start += w as i64;
+                t
+            };
+            let (obs_e, act_e, logp_e, adv_e, ret_e) =
+                (column(od), column(ad), column(1), column(1), column(m));
+            for k in 0..order.len() as i64 / size {
+                let rows_k = |t: &Tensor| t.narrow(0, k * size, size);
+                let obs = rows_k(&obs_e);
+                let (mean, values) = self.core.ac.forward(&obs);
                 let log_std = self.log_std();
-                let ratio =
-                    (gaussian_log_prob(&act, &mean, log_std) - logp_old.squeeze_dim(1)).exp();
-                let pl = clipped_surrogate_loss(&ratio, &adv_mb.squeeze_dim(1), cfg.clip_param);
-                let vl = self.core.value_loss(&obs, &ret_mb) * 0.5;
-                let mut loss = &pl + &vl * cfg.value_loss_coef;
+                let ratio = (log_density(&rows_k(&act_e), &mean, log_std) - rows_k(&logp_e)).exp();
+                let pl = clipped_surrogate_loss(&ratio, &rows_k(&adv_e), cfg.clip_param);
+                let mse = values.mse_loss(&rows_k(&ret_e), tch::Reduction::Mean);
+                let mut loss = &pl + &mse * (vl_scale * cfg.value_loss_coef);
                 if cfg.entropy_coef > 0.0 {
                     // Entropy of the diagonal Gaussian: sum(log sigma) + d/2 (1 + ln 2 pi).
                     loss -= log_std.sum(Kind::Float) * cfg.entropy_coef;
@@ -264,7 +278,7 @@ impl PpoAgent {
                 self.opt.clip_grad_norm(cfg.max_grad_norm);
                 self.opt.step();
                 pl_sum += pl.double_value(&[]);
-                vl_sum += vl.double_value(&[]);
+                vl_sum += mse.double_value(&[]) * vl_scale;
                 count += 1;
             }
         }
@@ -400,6 +414,21 @@ mod tests {
         for (a, b) in g.iter().zip(&expect) {
             assert!((a - b).abs() < 1e-6, "{g:?}");
         }
+    }
+
+    /// a = (1, 0), mu = (0, 0), sigma = (2, 1): z = (0.5, 0); -0.5 * 0.25 - ln 2 = -0.81815;
+    /// the full Gaussian log-density differs by the constant d/2 ln(2 pi) = ln(2 pi).
+    #[test]
+    fn log_density_by_hand() {
+        let a = Tensor::from_slice(&[1.0f32, 0.0]).view([1, 2]);
+        let mu = Tensor::zeros([1, 2], (Kind::Float, tch::Device::Cpu));
+        let ls = Tensor::from_slice(&[2.0f32.ln(), 0.0]);
+        let got = log_density(&a, &mu, &ls);
+        assert_eq!(got.size(), vec![1, 1]);
+        let got = got.double_value(&[0, 0]);
+        assert!((got - (-0.125 - 2f64.ln())).abs() < 1e-6, "{got}");
+        let full = mecbench_sdk::nn::gaussian_log_prob(&a, &mu, &ls).double_value(&[0]);
+        assert!((got - full - (2.0 * std::f64::consts::PI).ln()).abs() < 1e-5);
     }
 
     #[test]

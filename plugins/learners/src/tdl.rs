@@ -13,8 +13,7 @@ use mecbench_sdk::{
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use tch::nn::Module;
-use tch::{Kind, Tensor};
+use tch::Tensor;
 
 /// Target distribution learning, direct method. Defaults are the reference code's
 /// (docs/algorithms.md, "MOPG").
@@ -287,10 +286,10 @@ impl TdlAgent {
                 let ix = Tensor::from_slice(&idx).to_device(dev);
                 let obs = ev.obs.index_select(0, &ix);
                 let target = mu_hat_t.index_select(0, &ix);
-                let mean = self.core.actor.forward(&obs);
-                let pl = (mean - target).pow_tensor_scalar(2).mean(Kind::Float);
+                let (mean, values) = self.core.ac.forward(&obs);
+                let pl = mean.mse_loss(&target, tch::Reduction::Mean);
                 let loss = if train_critic {
-                    let vl = self.core.value_loss(&obs, &ret_t.index_select(0, &ix));
+                    let vl = self.core.value_loss(&values, &ret_t.index_select(0, &ix));
                     vl_sum += vl.double_value(&[]);
                     vl_n += 1;
                     &pl + vl * cfg.value_loss_coef
