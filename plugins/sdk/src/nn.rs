@@ -1,5 +1,6 @@
 //! tch building blocks shared by the learners: seeded MLPs, running normalisers, the diagonal
-//! Gaussian policy's log-density, soft target updates, and save/load of parameters.
+//! Gaussian policy's log-density, and save/load of parameters (soft target updates and the
+//! optimiser are in [`crate::optim`]).
 //!
 //! Every random draw is made by the caller's [`SimRng`]: weights are initialised here from it
 //! (never from libtorch's global generator, which is process-wide and races between threads).
@@ -266,19 +267,6 @@ pub fn gaussian_log_prob(actions: &Tensor, mean: &Tensor, log_std: &Tensor) -> T
         * -0.5)
         - log_std.sum_dim_intlist(-1, false, Kind::Float)
         - 0.5 * d * (2.0 * std::f64::consts::PI).ln()
-}
-
-/// Soft update of the target parameters: target = (1 - tau) target + tau source, by name.
-pub fn soft_update(target: &mut nn::VarStore, source: &nn::VarStore, tau: f64) {
-    let src = source.variables();
-    tch::no_grad(|| {
-        for (name, mut t) in target.variables() {
-            if let Some(s) = src.get(&name) {
-                // t + tau (s - t) = (1 - tau) t + tau s, in one call.
-                let _ = t.lerp_(s, tau);
-            }
-        }
-    });
 }
 
 /// A standard normal matrix of `rows x cols` drawn from `rng` (Box-Muller), on `device`.

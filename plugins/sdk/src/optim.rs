@@ -262,6 +262,11 @@ mod tests {
         crate::nn::to_vec(t)
     }
 
+    /// Every value of `vs`, variables in name order (the flat buffers' layout).
+    fn store_values(vs: &VarStore) -> Vec<f32> {
+        sorted_vars(vs).iter().flat_map(values).collect()
+    }
+
     fn net(seed: u64) -> (VarStore, Mlp) {
         let vs = VarStore::new(Device::Cpu);
         let mlp = Mlp::new(&(vs.root() / "pi"), 3, &[5, 4], 2, Activation::Tanh);
@@ -303,9 +308,10 @@ mod tests {
         let mut opt = FlatAdam::new(&vs, AdamConfig::new(1e-2)).unwrap();
         opt.zero_grad();
         loss(&mlp).backward();
-        let mut names: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
-        names.sort_by(|a, b| a.0.cmp(&b.0));
-        let by_var: Vec<f32> = names.iter().flat_map(|(_, t)| values(&t.grad())).collect();
+        let by_var: Vec<f32> = sorted_vars(&vs)
+            .iter()
+            .flat_map(|t| values(&t.grad()))
+            .collect();
         assert_eq!(by_var, values(opt.grads()));
         assert!(by_var.iter().any(|&g| g != 0.0));
         let before = loss(&mlp).double_value(&[]);
@@ -314,8 +320,7 @@ mod tests {
             loss(&mlp).backward();
             opt.step();
         }
-        let by_var: Vec<f32> = names.iter().flat_map(|(_, t)| values(t)).collect();
-        assert_eq!(by_var, values(opt.params()));
+        assert_eq!(store_values(&vs), values(opt.params()));
         assert!(loss(&mlp).double_value(&[]) < before);
     }
 
@@ -373,12 +378,7 @@ mod tests {
         let (mut vs, mlp) = net(8);
         let mut opt = FlatAdam::new(&vs, AdamConfig::new(1e-2)).unwrap();
         vs.copy(&vs_src).unwrap();
-        let src: Vec<f32> = {
-            let mut v: Vec<(String, Tensor)> = vs_src.variables().into_iter().collect();
-            v.sort_by(|a, b| a.0.cmp(&b.0));
-            v.iter().flat_map(|(_, t)| values(t)).collect()
-        };
-        assert_eq!(values(opt.params()), src);
+        assert_eq!(values(opt.params()), store_values(&vs_src));
         let dir = std::env::temp_dir().join(format!("mecbench-optim-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let file = dir.join("m.ot");
@@ -386,18 +386,12 @@ mod tests {
         vs_other.save(&file).unwrap();
         vs.load(&file).unwrap();
         opt.relink();
-        let other: Vec<f32> = {
-            let mut v: Vec<(String, Tensor)> = vs_other.variables().into_iter().collect();
-            v.sort_by(|a, b| a.0.cmp(&b.0));
-            v.iter().flat_map(|(_, t)| values(t)).collect()
-        };
+        let other = store_values(&vs_other);
         assert_eq!(values(opt.params()), other);
         opt.zero_grad();
         loss(&mlp).backward();
         opt.step();
-        let mut v: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
-        let now: Vec<f32> = v.iter().flat_map(|(_, t)| values(t)).collect();
+        let now = store_values(&vs);
         assert_eq!(now, values(opt.params()));
         assert_ne!(now, other);
         std::fs::remove_dir_all(&dir).ok();
@@ -416,9 +410,6 @@ mod tests {
         for ((x, a), b) in values(t).iter().zip(&t0).zip(&s0) {
             assert!((x - (0.75 * a + 0.25 * b)).abs() < 1e-6);
         }
-        let mut v: Vec<(String, Tensor)> = target.variables().into_iter().collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
-        let by_var: Vec<f32> = v.iter().flat_map(|(_, t)| values(t)).collect();
-        assert_eq!(by_var, values(t));
+        assert_eq!(store_values(&target), values(t));
     }
 }
