@@ -167,6 +167,43 @@ pub(crate) fn target_means(
     out
 }
 
+/// What the batch's targets ask of the mean, per action dimension j (diagnostics, in units of
+/// sigma_old): `drive_j`, the batch mean of the eq. 28 step sign(A_w) min(1, sqrt(y2_max) /
+/// ||y||) y_j, which is how far the targets pull mu on average; and `spread_j`, the batch mean
+/// of sign(A_w) (|y_j| - sqrt(2 / pi)), which is positive when samples far from the mean on
+/// either side do better than samples near it (E|y_j| = sqrt(2 / pi) for y_j ~ N(0, 1)). A
+/// spread well above zero with a drive near zero is a symmetric saddle: the mean sits where
+/// both directions of dimension j improve, so the sign-only targets of eq. 28 cancel while
+/// eq. 27 widens sigma.
+pub(crate) fn target_drive(
+    y: &[f32],
+    adv_w: &[f64],
+    y2_max: f64,
+    ad: usize,
+) -> (Vec<f64>, Vec<f64>) {
+    let mut drive = vec![0.0; ad];
+    let mut spread = vec![0.0; ad];
+    let half_normal_mean = (2.0 / std::f64::consts::PI).sqrt();
+    for (i, &a) in adv_w.iter().enumerate() {
+        let yr = &y[i * ad..(i + 1) * ad];
+        let norm = yr.iter().map(|&v| f64::from(v).powi(2)).sum::<f64>().sqrt();
+        let scale = if norm > 0.0 {
+            (y2_max.sqrt() / norm).min(1.0)
+        } else {
+            1.0
+        };
+        let s = sign(a);
+        for j in 0..ad {
+            drive[j] += s * scale * f64::from(yr[j]);
+            spread[j] += s * (f64::from(yr[j]).abs() - half_normal_mean);
+        }
+    }
+    let rows = adv_w.len().max(1) as f64;
+    drive.iter_mut().for_each(|d| *d /= rows);
+    spread.iter_mut().for_each(|d| *d /= rows);
+    (drive, spread)
+}
+
 /// Eq. 27, the target variances: sigma_hat_t^2 = (a_t - mu_old(s_t))^2 where A_w,t > 0, else
 /// sigma_old^2; rows as in [`target_means`].
 pub(crate) fn target_variances(
@@ -309,13 +346,17 @@ impl TdlAgent {
         self.core.iteration += 1;
         self.core.refresh_cpu()?;
         let positive = aw.iter().filter(|&&a| a > 0.0).count() as f64 / rows.max(1) as f64;
-        onpolicy::check_losses(vec![
+        let (drive, spread) = target_drive(&ro.noise, &aw, cfg.y2_max, ad);
+        let mut losses = vec![
             ("policy".into(), pl_sum / pl_n.max(1) as f64),
             ("value".into(), vl_sum / vl_n.max(1) as f64),
             ("sigma".into(), self.sigma.iter().sum::<f64>() / ad as f64),
             ("positive_adv".into(), positive),
             ("lr".into(), lr),
-        ])
+        ];
+        losses.extend((0..ad).map(|j| (format!("drive_{j}"), drive[j])));
+        losses.extend((0..ad).map(|j| (format!("spread_{j}"), spread[j])));
+        onpolicy::check_losses(losses)
     }
 }
 
@@ -596,6 +637,92 @@ mod tests {
             (0.75 * r[0] + 0.25 * r[1] - (-0.3675 - d * d)).abs() < 1e-6,
             "{r:?}"
         );
+    }
+
+    #[test]
+    fn target_drive_by_hand() {
+        // y2_max = 0.25 (sqrt = 0.5), one action dimension; sqrt(2 / pi) = 0.7978846.
+        // y = 0.3, A > 0: step 0.3, spread 0.3 - 0.7978846 = -0.4978846.
+        // y = -2 and y = 2, A > 0: steps -0.5 and 0.5 (factor 0.25), spread 1.2021154 each.
+        // y = 0.1, A < 0: step -0.1, spread -(0.1 - 0.7978846) = 0.6978846.
+        // Means over 4 rows: drive 0.2 / 4 = 0.05, spread 2.6042309 / 4 = 0.6510577.
+        let (drive, spread) = target_drive(&[0.3, -2.0, 2.0, 0.1], &[1.0, 2.0, 0.5, -1.0], 0.25, 1);
+        assert!((drive[0] - 0.05).abs() < 1e-7, "{drive:?}");
+        assert!((spread[0] - 0.651_057_7).abs() < 1e-6, "{spread:?}");
+        // The symmetric saddle: both far samples win, both near ones lose: no drive, and a
+        // spread of (2 (2 - 0.7978846) + 2 (0.7978846 - 0.1)) / 4 = 0.95.
+        let (drive, spread) =
+            target_drive(&[2.0, -2.0, 0.1, -0.1], &[1.0, 1.0, -1.0, -1.0], 0.25, 1);
+        assert!(drive[0].abs() < 1e-12, "{drive:?}");
+        assert!((spread[0] - 0.95).abs() < 1e-7, "{spread:?}");
+    }
+
+    /// What eq. 28 asks of the mean on the small UAV-MEC instance of
+    /// `benchmarks/learners.yaml` (5 GDs, 500 m x 500 m, 100 slots, FCFS, w = (0.5, 0.5)):
+    /// `cargo test --release -p mecbench-learners -- --ignored --nocapture tdl_uav_drive`.
+    /// Prints, every 5 iterations, the deterministic and stochastic returns and the batch's
+    /// drive and spread per action dimension ([`target_drive`]). `TDL_UAV_ITERS` sets the
+    /// iterations (60), `TDL_UAV_CFG` overrides settings.
+    #[test]
+    #[ignore]
+    fn tdl_uav_drive_diagnostic() {
+        use mecbench_sdk::mo::{MoEnv, UavMecMoEnv};
+        use mecbench_sdk::EnvConfig;
+        use std::sync::Arc;
+        tch::set_num_threads(1);
+        let iters: usize = std::env::var("TDL_UAV_ITERS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(60);
+        let env_cfg = EnvConfig {
+            gds: 5,
+            area_m: [500.0, 500.0],
+            slots: 100,
+            ..EnvConfig::default()
+        };
+        let f: EnvFactory = Arc::new(move || {
+            Box::new(UavMecMoEnv::new(
+                &env_cfg,
+                1,
+                Arc::new(mecbench_schedulers::Fcfs {}),
+            )) as Box<dyn MoEnv>
+        });
+        let w = [0.5, 0.5];
+        // `TDL_UAV_CFG` (YAML, e.g. "init_std: 1.0") overrides the defaults.
+        let cfg: Tdl = match std::env::var("TDL_UAV_CFG") {
+            Ok(y) => serde_yaml::from_str(&y).expect("TDL_UAV_CFG"),
+            Err(_) => Tdl::default(),
+        };
+        let mut a = agent(&cfg, &f, &w, 1);
+        let mut envs = VecEnv::new(&f, cfg.num_envs, 1);
+        let weighted = |r: &[f64]| w[0] * r[0] + w[1] * r[1];
+        println!("iter det_return train_return sigma positive_adv drive[θ d α] spread[θ d α]");
+        println!("0 {:.1}", weighted(&evaluate(&mut a, &f, 5)));
+        for it in 1..=iters {
+            let rep = a.train(&mut envs, 1).unwrap();
+            if it % 5 == 0 {
+                let det = weighted(&evaluate(&mut a, &f, 5));
+                let tr = rep.episode_returns.iter().map(|r| weighted(r)).sum::<f64>()
+                    / rep.episode_returns.len().max(1) as f64;
+                let get = |k: &str| {
+                    rep.losses
+                        .iter()
+                        .find(|(n, _)| n == k)
+                        .map_or(f64::NAN, |(_, v)| *v)
+                };
+                println!(
+                    "{it} {det:.1} {tr:.1} {:.3} {:.3} [{:+.4} {:+.4} {:+.4}] [{:+.4} {:+.4} {:+.4}]",
+                    get("sigma"),
+                    get("positive_adv"),
+                    get("drive_0"),
+                    get("drive_1"),
+                    get("drive_2"),
+                    get("spread_0"),
+                    get("spread_1"),
+                    get("spread_2"),
+                );
+            }
+        }
     }
 
     /// The real check on Pendulum:
