@@ -167,35 +167,30 @@ pub(crate) fn target_means(
     out
 }
 
-/// What the batch's targets ask of the mean, per action dimension j (diagnostics, in units of
-/// sigma_old): `drive_j`, the batch mean of the eq. 28 step sign(A_w) min(1, sqrt(y2_max) /
-/// ||y||) y_j, which is how far the targets pull mu on average; and `spread_j`, the batch mean
-/// of sign(A_w) (|y_j| - sqrt(2 / pi)), which is positive when samples far from the mean on
-/// either side do better than samples near it (E|y_j| = sqrt(2 / pi) for y_j ~ N(0, 1)). A
-/// spread well above zero with a drive near zero is a symmetric saddle: the mean sits where
-/// both directions of dimension j improve, so the sign-only targets of eq. 28 cancel while
-/// eq. 27 widens sigma.
+/// What the batch's targets ask of the mean, per action dimension j (diagnostics): `drive_j`,
+/// the batch mean of (mu_hat - mu_old)_j / sigma_old_j, i.e. of eq. 28's step sign(A_w)
+/// min(1, sqrt(y2_max) / ||y||) y_j: how far, in units of sigma, the targets pull the mean on
+/// average; and `spread_j`, the batch mean of sign(A_w) (|y_j| - sqrt(2 / pi)), positive when
+/// samples far from the mean on either side do better than samples near it (E|y_j| =
+/// sqrt(2 / pi) for y_j ~ N(0, 1)). A spread well above zero with a drive near zero is a
+/// symmetric saddle: both directions of dimension j improve, so the sign-only targets of eq. 28
+/// cancel while eq. 27 widens sigma. Rows as in [`target_means`].
 pub(crate) fn target_drive(
+    mu_old: &[f32],
+    mu_hat: &[f32],
     y: &[f32],
+    sigma_old: &[f64],
     adv_w: &[f64],
-    y2_max: f64,
-    ad: usize,
 ) -> (Vec<f64>, Vec<f64>) {
+    let ad = sigma_old.len();
     let mut drive = vec![0.0; ad];
     let mut spread = vec![0.0; ad];
     let half_normal_mean = (2.0 / std::f64::consts::PI).sqrt();
     for (i, &a) in adv_w.iter().enumerate() {
-        let yr = &y[i * ad..(i + 1) * ad];
-        let norm = yr.iter().map(|&v| f64::from(v).powi(2)).sum::<f64>().sqrt();
-        let scale = if norm > 0.0 {
-            (y2_max.sqrt() / norm).min(1.0)
-        } else {
-            1.0
-        };
-        let s = sign(a);
         for j in 0..ad {
-            drive[j] += s * scale * f64::from(yr[j]);
-            spread[j] += s * (f64::from(yr[j]).abs() - half_normal_mean);
+            let k = i * ad + j;
+            drive[j] += (f64::from(mu_hat[k]) - f64::from(mu_old[k])) / sigma_old[j];
+            spread[j] += sign(a) * (f64::from(y[k]).abs() - half_normal_mean);
         }
     }
     let rows = adv_w.len().max(1) as f64;
@@ -346,7 +341,7 @@ impl TdlAgent {
         self.core.iteration += 1;
         self.core.refresh_cpu()?;
         let positive = aw.iter().filter(|&&a| a > 0.0).count() as f64 / rows.max(1) as f64;
-        let (drive, spread) = target_drive(&ro.noise, &aw, cfg.y2_max, ad);
+        let (drive, spread) = target_drive(&mu_old, &mu_hat, &ro.noise, &sigma_old, &aw);
         let mut losses = vec![
             ("policy".into(), pl_sum / pl_n.max(1) as f64),
             ("value".into(), vl_sum / vl_n.max(1) as f64),
@@ -641,19 +636,24 @@ mod tests {
 
     #[test]
     fn target_drive_by_hand() {
-        // y2_max = 0.25 (sqrt = 0.5), one action dimension; sqrt(2 / pi) = 0.7978846.
+        // y2_max = 0.25 (sqrt = 0.5), one action dimension, sigma_old = 2, mu_old = 1;
+        // sqrt(2 / pi) = 0.7978846.
         // y = 0.3, A > 0: step 0.3, spread 0.3 - 0.7978846 = -0.4978846.
         // y = -2 and y = 2, A > 0: steps -0.5 and 0.5 (factor 0.25), spread 1.2021154 each.
         // y = 0.1, A < 0: step -0.1, spread -(0.1 - 0.7978846) = 0.6978846.
         // Means over 4 rows: drive 0.2 / 4 = 0.05, spread 2.6042309 / 4 = 0.6510577.
-        let (drive, spread) = target_drive(&[0.3, -2.0, 2.0, 0.1], &[1.0, 2.0, 0.5, -1.0], 0.25, 1);
-        assert!((drive[0] - 0.05).abs() < 1e-7, "{drive:?}");
+        let drive_of = |y: &[f32], adv: &[f64]| {
+            let mu = vec![1.0f32; y.len()];
+            let hat = target_means(&mu, y, &[2.0], adv, 0.25);
+            target_drive(&mu, &hat, y, &[2.0], adv)
+        };
+        let (drive, spread) = drive_of(&[0.3, -2.0, 2.0, 0.1], &[1.0, 2.0, 0.5, -1.0]);
+        assert!((drive[0] - 0.05).abs() < 1e-6, "{drive:?}");
         assert!((spread[0] - 0.651_057_7).abs() < 1e-6, "{spread:?}");
         // The symmetric saddle: both far samples win, both near ones lose: no drive, and a
         // spread of (2 (2 - 0.7978846) + 2 (0.7978846 - 0.1)) / 4 = 0.95.
-        let (drive, spread) =
-            target_drive(&[2.0, -2.0, 0.1, -0.1], &[1.0, 1.0, -1.0, -1.0], 0.25, 1);
-        assert!(drive[0].abs() < 1e-12, "{drive:?}");
+        let (drive, spread) = drive_of(&[2.0, -2.0, 0.1, -0.1], &[1.0, 1.0, -1.0, -1.0]);
+        assert!(drive[0].abs() < 1e-6, "{drive:?}");
         assert!((spread[0] - 0.95).abs() < 1e-7, "{spread:?}");
     }
 
