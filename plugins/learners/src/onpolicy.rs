@@ -911,6 +911,24 @@ pub(crate) mod testutil {
                 .all(|(k, t)| vb.get(k).is_some_and(|u| t.equal(u)))
     }
 
+    /// The environment variable `name` parsed as a `T`, or `default` when unset or unparsable
+    /// (the ignored validation tests' budgets).
+    pub fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+        std::env::var(name)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(default)
+    }
+
+    /// A learner config from the YAML in the environment variable `name` (e.g. "gamma: 0.9"),
+    /// or the defaults when it is unset; panics on bad YAML (the ignored validation tests).
+    pub fn cfg_from_env<T: serde::de::DeserializeOwned + Default>(name: &str) -> T {
+        match std::env::var(name) {
+            Ok(y) => serde_yaml::from_str(&y).unwrap_or_else(|e| panic!("{name}: {e}")),
+            Err(_) => T::default(),
+        }
+    }
+
     /// A fresh scratch directory under the system temp dir.
     pub fn scratch(name: &str) -> std::path::PathBuf {
         let d = std::env::temp_dir().join(format!("mecbench-{name}-{}", std::process::id()));

@@ -367,7 +367,9 @@ impl Agent for PpoAgent {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::onpolicy::testutil::{bandit, evaluate, pendulum, same_params, scratch};
+    use crate::onpolicy::testutil::{
+        bandit, cfg_from_env, env_or, evaluate, pendulum, same_params, scratch,
+    };
     use mecbench_sdk::mo::Pendulum;
     use mecbench_sdk::EnvFactory;
 
@@ -594,16 +596,10 @@ mod tests {
     #[ignore]
     fn ppo_pendulum_validation() {
         tch::set_num_threads(1);
-        let budget: u64 = std::env::var("PENDULUM_STEPS")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(300_000);
+        let budget: u64 = env_or("PENDULUM_STEPS", 300_000);
         let f = pendulum();
         // `PENDULUM_CFG` (YAML, e.g. "gamma: 0.9") overrides the defaults.
-        let cfg: Ppo = match std::env::var("PENDULUM_CFG") {
-            Ok(y) => serde_yaml::from_str(&y).expect("PENDULUM_CFG"),
-            Err(_) => Ppo::default(),
-        };
+        let cfg: Ppo = cfg_from_env("PENDULUM_CFG");
         println!("ppo pendulum config: {cfg:?}");
         let mut a = agent(&cfg, &f, &[1.0], 1);
         let mut envs = VecEnv::new(&f, cfg.num_envs, 1);

@@ -432,7 +432,9 @@ impl Agent for TdlAgent {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::onpolicy::testutil::{bandit, evaluate, pendulum, same_params, scratch};
+    use crate::onpolicy::testutil::{
+        bandit, cfg_from_env, env_or, evaluate, pendulum, same_params, scratch,
+    };
     use mecbench_sdk::EnvFactory;
 
     fn ctx(factory: &EnvFactory, weight: &[f64], seed: u64) -> BuildContext {
@@ -670,10 +672,7 @@ mod tests {
         use mecbench_sdk::EnvConfig;
         use std::sync::Arc;
         tch::set_num_threads(1);
-        let iters: usize = std::env::var("TDL_UAV_ITERS")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(60);
+        let iters: usize = env_or("TDL_UAV_ITERS", 60);
         let env_cfg = EnvConfig {
             gds: 5,
             area_m: [500.0, 500.0],
@@ -689,10 +688,7 @@ mod tests {
         });
         let w = [0.5, 0.5];
         // `TDL_UAV_CFG` (YAML, e.g. "init_std: 1.0") overrides the defaults.
-        let cfg: Tdl = match std::env::var("TDL_UAV_CFG") {
-            Ok(y) => serde_yaml::from_str(&y).expect("TDL_UAV_CFG"),
-            Err(_) => Tdl::default(),
-        };
+        let cfg: Tdl = cfg_from_env("TDL_UAV_CFG");
         let mut a = agent(&cfg, &f, &w, 1);
         let mut envs = VecEnv::new(&f, cfg.num_envs, 1);
         let weighted = |r: &[f64]| w[0] * r[0] + w[1] * r[1];
@@ -732,16 +728,10 @@ mod tests {
     #[ignore]
     fn tdl_pendulum_validation() {
         tch::set_num_threads(1);
-        let budget: u64 = std::env::var("PENDULUM_STEPS")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(300_000);
+        let budget: u64 = env_or("PENDULUM_STEPS", 300_000);
         let f = pendulum();
         // `PENDULUM_CFG` (YAML, e.g. "gamma: 0.9") overrides the defaults.
-        let cfg: Tdl = match std::env::var("PENDULUM_CFG") {
-            Ok(y) => serde_yaml::from_str(&y).expect("PENDULUM_CFG"),
-            Err(_) => Tdl::default(),
-        };
+        let cfg: Tdl = cfg_from_env("PENDULUM_CFG");
         println!("tdl pendulum config: {cfg:?}");
         let mut a = agent(&cfg, &f, &[1.0], 1);
         let mut envs = VecEnv::new(&f, cfg.num_envs, 1);
