@@ -4,10 +4,11 @@
 //! A short inline script counts, once the page is laid out, the coloured marks (points, lines,
 //! bands, bars) that the browser rendered inside each figure's plot panels, and writes the
 //! counts into the figure's `data-marks` attribute. Colours a figure lists as context (the GDs
-//! and coverage discs of a map) are not marks, so a map panel counts its path alone. The report's browser test reads them back
-//! from headless Chromium: a figure whose panel shows nothing is caught there. The script also
-//! counts the figure's labels that overlap one another or stick out of it (`data-overlaps`,
-//! `data-outside`), measured with the browser's real font metrics.
+//! and coverage discs of a map) are not marks, so a map panel counts its path alone. The
+//! report's browser test reads them back from headless Chromium: a figure whose panel shows
+//! nothing is caught there. The script also counts the figure's labels that overlap one another
+//! or stick out of it (`data-overlaps`, `data-outside`), measured with the browser's real font
+//! metrics.
 
 use crate::plots::Figure;
 use crate::report::{fmt_estimate, present};

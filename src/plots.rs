@@ -718,7 +718,7 @@ fn bars(gs: &[Group]) -> Result<Option<Figure>, PlotError> {
             let finite = os
                 .iter()
                 .any(|o| o.f2_j.is_finite() && o.mean_task_delay_s.is_finite());
-            (finite).then(|| Bar {
+            finite.then(|| Bar {
                 name: g.name,
                 color: g.color,
                 energy: stat(os.iter().map(|o| o.f2_j / 1e3).collect()),

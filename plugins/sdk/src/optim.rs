@@ -69,20 +69,25 @@ fn sorted_vars(vs: &VarStore) -> Vec<Tensor> {
     named.into_iter().map(|(_, t)| t).collect()
 }
 
-/// Points every tensor of `vars` at its segment of the flat `buffer` (values copied first).
-fn alias(vars: &[Tensor], buffer: &Tensor, copy_values: bool) {
-    tch::no_grad(|| {
-        let mut off = 0i64;
-        for v in vars {
-            let n = v.numel() as i64;
-            let view = buffer.narrow(0, off, n).view(v.size().as_slice());
-            if copy_values {
-                let mut dst = view.shallow_clone();
-                dst.copy_(v);
-            }
-            let mut v = v.shallow_clone();
-            v.set_data(&view);
+/// Consecutive segments of the flat `buffer`, one per tensor of `like` and shaped like it.
+fn segments(like: &[Tensor], buffer: &Tensor) -> Vec<Tensor> {
+    let mut off = 0i64;
+    like.iter()
+        .map(|t| {
+            let n = t.numel() as i64;
+            let view = buffer.narrow(0, off, n).view(t.size().as_slice());
             off += n;
+            view
+        })
+        .collect()
+}
+
+/// Points every tensor of `vars` at its segment of the flat `buffer`, values copied first.
+fn alias(vars: &[Tensor], buffer: &Tensor) {
+    tch::no_grad(|| {
+        for (v, mut view) in vars.iter().zip(segments(vars, buffer)) {
+            view.copy_(v);
+            v.shallow_clone().set_data(&view);
         }
     });
 }
@@ -100,7 +105,7 @@ impl FlatAdam {
         let total: i64 = vars.iter().map(|v| v.numel() as i64).sum();
         let opts = (Kind::Float, vs.device());
         let params = Tensor::zeros([total], opts);
-        alias(&vars, &params, true);
+        alias(&vars, &params);
         // Give every variable a gradient (a backward pass through all of them, times zero),
         // then move those gradients into the flat gradient buffer.
         let grads = Tensor::zeros([total], opts);
@@ -117,13 +122,8 @@ impl FlatAdam {
             return Err("a parameter does not require gradients".into());
         }
         tch::no_grad(|| {
-            let mut off = 0i64;
-            for g in &grad_handles {
-                let n = g.numel() as i64;
-                let view = grads.narrow(0, off, n).view(g.size().as_slice());
-                let mut g = g.shallow_clone();
-                let _ = g.set_source_tensor_(&view);
-                off += n;
+            for (g, view) in grad_handles.iter().zip(segments(&grad_handles, &grads)) {
+                let _ = g.shallow_clone().set_source_tensor_(&view);
             }
         });
         let _ = grads.shallow_clone().zero_();
@@ -141,7 +141,7 @@ impl FlatAdam {
     /// Points the variables at the flat buffer again, keeping their current values (after a
     /// load that may have replaced their storage).
     pub fn relink(&mut self) {
-        alias(&self.vars, &self.params, true);
+        alias(&self.vars, &self.params);
     }
 
     /// Sets every gradient to zero (one call).
@@ -226,7 +226,7 @@ impl FlatStore {
         let vars = sorted_vars(vs);
         let total: i64 = vars.iter().map(|v| v.numel() as i64).sum();
         let buffer = Tensor::zeros([total], (Kind::Float, vs.device()));
-        alias(&vars, &buffer, true);
+        alias(&vars, &buffer);
         FlatStore { vars, buffer }
     }
 
@@ -238,7 +238,7 @@ impl FlatStore {
     /// Points the variables at the buffer again, keeping their values (see
     /// [`FlatAdam::relink`]).
     pub fn relink(&mut self) {
-        alias(&self.vars, &self.buffer, true);
+        alias(&self.vars, &self.buffer);
     }
 }
 
