@@ -71,7 +71,26 @@ pub struct Tdl {
     pub hidden: Vec<usize>,
     /// Hidden activation.
     pub activation: Activation,
+    /// How a sample's advantage sets its target mean's step: `sign` (the paper's eq. 28) or
+    /// `scaled` (a departure: the step times A_w / mean |A_w| of the batch, capped at 3).
+    pub mean_target: MeanTarget,
 }
+
+/// How eq. 28 turns a sample's weighted advantage A_w into the size of its target mean's step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MeanTarget {
+    /// The paper's eq. 28: sign(A_w); every improving sample pulls the mean equally far.
+    #[default]
+    Sign,
+    /// sign(A_w) replaced by A_w / mean |A_w| over the iteration's batch, clamped to [-3, 3]:
+    /// samples with large advantages pull further, so rare large gains are not cancelled by
+    /// many small losses of the other sign (docs/design.md, "What TDL does on UAV-MEC").
+    Scaled,
+}
+
+/// The largest |A_w| / mean |A_w| that [`MeanTarget::Scaled`] lets one sample pull with.
+pub const SCALED_TARGET_CAP: f64 = 3.0;
 
 impl Default for Tdl {
     fn default() -> Self {
@@ -92,6 +111,7 @@ impl Default for Tdl {
             num_envs: 1,
             hidden: vec![64, 64],
             activation: Activation::Tanh,
+            mean_target: MeanTarget::Sign,
         }
     }
 }
@@ -118,6 +138,7 @@ mecbench_sdk::register_plugin! {
         "num_envs" => "env copies stepped together (1)",
         "hidden" => "hidden layer sizes of actor and critic ([64, 64])",
         "activation" => "hidden activation, tanh or relu (tanh)",
+        "mean_target" => "eq. 28's step per sample: sign (the paper's) or scaled by A_w / mean |A_w| (sign)",
     ],
 }
 
@@ -161,7 +182,21 @@ pub(crate) fn target_means(
     adv_w: &[f64],
     y2_max: f64,
 ) -> Vec<f32> {
+    target_means_with(mu_old, y, sigma_old, adv_w, y2_max, MeanTarget::Sign)
+}
+
+/// [`target_means`] with the step size of `mode`: under [`MeanTarget::Scaled`] sign(A_w,t) is
+/// replaced by clamp(A_w,t / mean_k |A_w,k|, -3, 3).
+pub(crate) fn target_means_with(
+    mu_old: &[f32],
+    y: &[f32],
+    sigma_old: &[f64],
+    adv_w: &[f64],
+    y2_max: f64,
+    mode: MeanTarget,
+) -> Vec<f32> {
     let ad = sigma_old.len();
+    let mean_abs = adv_w.iter().map(|a| a.abs()).sum::<f64>() / adv_w.len().max(1) as f64;
     let mut out = Vec::with_capacity(mu_old.len());
     for (i, &a) in adv_w.iter().enumerate() {
         let yr = &y[i * ad..(i + 1) * ad];
@@ -171,7 +206,13 @@ pub(crate) fn target_means(
         } else {
             1.0
         };
-        let s = sign(a);
+        let s = match mode {
+            MeanTarget::Sign => sign(a),
+            MeanTarget::Scaled if mean_abs > 0.0 => {
+                (a / mean_abs).clamp(-SCALED_TARGET_CAP, SCALED_TARGET_CAP)
+            }
+            MeanTarget::Scaled => 0.0,
+        };
         for j in 0..ad {
             out.push((mu_old[i * ad + j] as f64 + s * scale * yr[j] as f64 * sigma_old[j]) as f32);
         }
@@ -341,7 +382,14 @@ impl OnPolicy for TdlState {
             advantage::discounted_returns(&ro.rewards, &ro.dones, &ev.last_values, n, m, cfg.gamma);
         // Lines 3-4: targets.
         let mu_old = mecbench_nn::nn::to_vec(&ev.means);
-        let mu_hat = target_means(&mu_old, &ro.noise, &sigma_old, &aw, cfg.y2_max);
+        let mu_hat = target_means_with(
+            &mu_old,
+            &ro.noise,
+            &sigma_old,
+            &aw,
+            cfg.y2_max,
+            cfg.mean_target,
+        );
         let var_hat = target_variances(&ro.actions, &mu_old, &sigma_old, &aw);
 
         let dev = core.device;
@@ -486,6 +534,45 @@ mod tests {
         for (a, b) in out.iter().zip(&expect) {
             assert!((a - b).abs() < 1e-6, "{out:?}");
         }
+    }
+
+    #[test]
+    fn scaled_mean_target_by_hand() {
+        // The rows of `target_mean_eq28_by_hand` with advantages (2, -1, 0): mean |A| = 1, so
+        // the steps are scaled by 2, -1 and 0: row 0 mu_hat = (0 + 2 * 0.15, 1 + 2 * 0.8) =
+        // (0.3, 2.6); row 1 as under sign; row 2 unchanged.
+        let mu = [0.0f32, 1.0, 1.0, -1.0, 2.0, 2.0];
+        let y = [0.3f32, 0.4, 3.0, 4.0, 1.0, 1.0];
+        let out = target_means_with(
+            &mu,
+            &y,
+            &[0.5, 2.0],
+            &[2.0, -1.0, 0.0],
+            0.25,
+            MeanTarget::Scaled,
+        );
+        let expect = [0.3f32, 2.6, 0.85, -1.8, 2.0, 2.0];
+        for (a, b) in out.iter().zip(&expect) {
+            assert!((a - b).abs() < 1e-6, "{out:?}");
+        }
+        // One large gain among small losses: A = (10, -1, -1, -1, -1), mean |A| = 2.8, so the
+        // gain's step is capped at 3 (not 3.571) and each loss steps -1 / 2.8 = -0.357143.
+        let mu = [0.0f32; 5];
+        let y = [0.1f32, 0.1, 0.1, 0.1, 0.1];
+        let out = target_means_with(
+            &mu,
+            &y,
+            &[1.0],
+            &[10.0, -1.0, -1.0, -1.0, -1.0],
+            0.25,
+            MeanTarget::Scaled,
+        );
+        assert!((out[0] - 0.3).abs() < 1e-6, "{out:?}");
+        assert!((out[1] + 0.0357143).abs() < 1e-6, "{out:?}");
+        // The sign rule on the same batch: the four losses outweigh the gain.
+        let out = target_means(&mu, &y, &[1.0], &[10.0, -1.0, -1.0, -1.0, -1.0], 0.25);
+        let drive: f32 = out.iter().sum::<f32>() / 5.0;
+        assert!((drive + 0.06).abs() < 1e-6, "{drive}");
     }
 
     #[test]

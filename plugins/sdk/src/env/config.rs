@@ -295,6 +295,8 @@ pub struct EnvConfig {
     pub boundary: Option<BoundaryMode>,
     /// How the action's alpha picks the GDs that upload (from `preset` if absent).
     pub alpha: Option<AlphaMode>,
+    /// The shortest move an action flies (from `preset` if absent).
+    pub min_speed: Option<MinSpeed>,
     /// Extra and rescaled observation features (each from `preset` if absent).
     pub observation: ObservationOptions,
 }
@@ -347,6 +349,7 @@ impl Default for EnvConfig {
             action: None,
             boundary: None,
             alpha: None,
+            min_speed: None,
             observation: ObservationOptions::default(),
         }
     }
@@ -364,6 +367,7 @@ impl EnvConfig {
         c.action = Some(self.action_mode());
         c.boundary = Some(self.boundary_mode());
         c.alpha = Some(self.alpha_mode());
+        c.min_speed = Some(self.min_speed_mode());
         c.observation = ObservationOptions {
             gd_positions: Some(self.observes_gd_positions()),
             nearest_gd: Some(self.observes_nearest_gd()),
@@ -467,6 +471,21 @@ pub enum AlphaMode {
     SingleNearest,
 }
 
+/// The shortest move an action (not direct control) flies in a slot.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MinSpeed {
+    /// The paper's: any distance in [0, d_max], so an action may hover (P(0) = 168.5 W).
+    #[default]
+    Zero,
+    /// A move shorter than v_e tau is stretched to v_e tau along its heading, v_e the
+    /// max-endurance speed argmin P(v) (10.2 m/s, P = 126.0 W with the paper's constants); the
+    /// zero move of `velocity` keeps the previous slot's heading (east in the first slot). The
+    /// UAV never flies slower than v_e: hovering costs 34% more power than the slowest-burning
+    /// flight, and flying back and forth over a GD stays inside its 100 m coverage disc.
+    Endurance,
+}
+
 /// How the buffered bits of a GD enter the observation.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -508,6 +527,8 @@ pub struct Departures {
     pub boundary: BoundaryMode,
     /// See [`EnvConfig::alpha`].
     pub alpha: AlphaMode,
+    /// See [`EnvConfig::min_speed`].
+    pub min_speed: MinSpeed,
     /// See [`ObservationOptions::gd_positions`].
     pub gd_positions: bool,
     /// See [`ObservationOptions::nearest_gd`].
@@ -527,6 +548,7 @@ impl Departures {
                 action: ActionMode::Polar,
                 boundary: BoundaryMode::HoverPenalty,
                 alpha: AlphaMode::Fraction,
+                min_speed: MinSpeed::Zero,
                 gd_positions: false,
                 nearest_gd: false,
                 bits_scale_bits: 20e6,
@@ -536,6 +558,7 @@ impl Departures {
                 action: ActionMode::Velocity,
                 boundary: BoundaryMode::Clip,
                 alpha: AlphaMode::Fraction,
+                min_speed: MinSpeed::Zero,
                 gd_positions: true,
                 nearest_gd: true,
                 bits_scale_bits: 5e6,
@@ -560,6 +583,12 @@ impl EnvConfig {
     /// The alpha mapping in force (`alpha`, else the preset's).
     pub fn alpha_mode(&self) -> AlphaMode {
         self.alpha.unwrap_or(Departures::of(self.preset).alpha)
+    }
+
+    /// The shortest move in force (`min_speed`, else the preset's).
+    pub fn min_speed_mode(&self) -> MinSpeed {
+        self.min_speed
+            .unwrap_or(Departures::of(self.preset).min_speed)
     }
 
     /// True when the observation carries the GD positions (`observe_gd_positions`, or

@@ -5,7 +5,7 @@ pub mod physics;
 mod sim;
 
 pub use config::{
-    ActionMode, AlphaMode, BitsFeature, BoundaryMode, Departures, EnvConfig, EnvKind,
+    ActionMode, AlphaMode, BitsFeature, BoundaryMode, Departures, EnvConfig, EnvKind, MinSpeed,
     ObservationOptions, Preset, Propagation, UniformRange,
 };
 pub use config::{MAX_ALTITUDE_M, MAX_AREA_SIDE_M, MAX_GDS, MAX_SLOTS, MAX_SLOT_S, MAX_SPEED_MPS};

@@ -1,7 +1,7 @@
 //! The slot-by-slot simulator of env-model.md section 2.
 
 use super::physics::Physics;
-use super::{ActionMode, AlphaMode, BitsFeature, BoundaryMode, EnvConfig};
+use super::{ActionMode, AlphaMode, BitsFeature, BoundaryMode, EnvConfig, MinSpeed};
 use crate::geometry::{self, pos, Position};
 use crate::learner::DirectControl;
 use crate::rng::{stream_rng, SimRng};
@@ -129,6 +129,10 @@ pub struct UavMecEnv {
     sched_rng: SimRng,
     record_path: bool,
     path: Vec<Position>,
+    /// The shortest move of an action (m): v_e tau under `min_speed: endurance`, else 0.
+    min_move_m: f64,
+    /// The heading of the last action's move (rad), kept by a zero move under the floor.
+    last_heading: f64,
     // scratch, reused every slot
     order: Vec<usize>,
     started: Vec<bool>,
@@ -152,8 +156,15 @@ impl UavMecEnv {
             })
             .collect();
         let n = cfg.gds;
+        let phys = Physics::new(&cfg);
+        let min_move_m = match cfg.min_speed_mode() {
+            MinSpeed::Zero => 0.0,
+            MinSpeed::Endurance => phys.max_endurance_speed(cfg.max_speed_mps) * cfg.slot_s,
+        };
         UavMecEnv {
-            phys: Physics::new(&cfg),
+            phys,
+            min_move_m,
+            last_heading: 0.0,
             scheduler,
             gd_pos,
             slot: 0,
@@ -195,6 +206,7 @@ impl UavMecEnv {
             self.arrivals_rng.random::<f64>() * self.cfg.area_m[1],
         );
         self.start = self.uav;
+        self.last_heading = 0.0;
         self.slot = 0;
         for g in &mut self.gds {
             g.tasks.clear();
@@ -392,6 +404,17 @@ impl UavMecEnv {
             ),
             ActionMode::Velocity => (a[1].atan2(a[0]), d_max * a[0].hypot(a[1]).min(1.0)),
         };
+        let (heading, distance) = if distance < self.min_move_m {
+            let h = if distance > 0.0 || self.cfg.action_mode() == ActionMode::Polar {
+                heading
+            } else {
+                self.last_heading
+            };
+            (h, self.min_move_m)
+        } else {
+            (heading, distance)
+        };
+        self.last_heading = heading;
         if self.cfg.alpha_mode() == AlphaMode::SingleNearest {
             self.active.clear();
             if let Some(i) = self.nearest_eligible() {
@@ -1160,6 +1183,74 @@ mod tests {
         e.step([0.0, 0.0, 0.0]).expect("step");
         let p = e.uav_position();
         assert!((p[0] - 485.0).abs() < 1e-9 && (p[1] - 500.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn endurance_floor_by_hand() {
+        // v_e = argmin P(v) = 10.212472 m/s, P(v_e) = 126.002722 W (golden-section search on
+        // eq. 12 with the paper's constants, done independently in Python).
+        let cfg = EnvConfig {
+            action: Some(ActionMode::Velocity),
+            min_speed: Some(MinSpeed::Endurance),
+            ..EnvConfig::default()
+        };
+        let mut e = empty_env(cfg.clone(), [500.0, 500.0]);
+        // (0.1, 0) asks for 3 m east: stretched to 10.212472 m.
+        let out = e.step([0.1, 0.0, 0.0]).expect("step");
+        let p = e.uav_position();
+        assert!(
+            (p[0] - 510.212472).abs() < 1e-5 && (p[1] - 500.0).abs() < 1e-12,
+            "{p:?}"
+        );
+        assert!((out.energy_j - 126.002722).abs() < 1e-5, "{}", out.energy_j);
+        // The zero move keeps the last heading (east) instead of hovering.
+        let out = e.step([0.0, 0.0, 0.0]).expect("step");
+        let p = e.uav_position();
+        assert!(
+            (p[0] - 520.424945).abs() < 1e-5 && (p[1] - 500.0).abs() < 1e-12,
+            "{p:?}"
+        );
+        assert!((out.energy_j - 126.002722).abs() < 1e-5);
+        // A move longer than v_e tau is flown as asked: 15 m north, P(15) = 138.5433 W.
+        let out = e.step([0.0, 0.5, 0.0]).expect("step");
+        let p = e.uav_position();
+        assert!(
+            (p[0] - 520.424945).abs() < 1e-5 && (p[1] - 515.0).abs() < 1e-9,
+            "{p:?}"
+        );
+        assert!((out.energy_j - 138.5433).abs() < 1e-3);
+        // The first slot's zero move flies east; the polar action's zero distance keeps its
+        // own heading: a1 = -0.5 is theta = pi / 2, north.
+        let mut e = empty_env(cfg.clone(), [500.0, 500.0]);
+        e.step([0.0, 0.0, 0.0]).expect("step");
+        assert!((e.uav_position()[0] - 510.212472).abs() < 1e-5);
+        let polar = EnvConfig {
+            action: Some(ActionMode::Polar),
+            ..cfg
+        };
+        let mut e = empty_env(polar, [500.0, 500.0]);
+        e.step([-0.5, -1.0, 0.0]).expect("step");
+        let p = e.uav_position();
+        assert!(
+            (p[0] - 500.0).abs() < 1e-9 && (p[1] - 510.212472).abs() < 1e-5,
+            "{p:?}"
+        );
+        // Direct control (the greedy baselines) is not floored: a zero move hovers.
+        let mut e = empty_env(
+            EnvConfig {
+                min_speed: Some(MinSpeed::Endurance),
+                ..EnvConfig::default()
+            },
+            [500.0, 500.0],
+        );
+        let out = e
+            .step_direct(DirectControl {
+                heading_rad: 0.0,
+                distance_m: 0.0,
+                serve: None,
+            })
+            .expect("step");
+        assert!((out.energy_j - 168.4842).abs() < 1e-3);
     }
 
     #[test]
