@@ -28,4 +28,9 @@ cargo test --workspace --release
 smoke_dir="$(mktemp -d)"
 trap 'rm -rf "$smoke_dir"' EXIT
 cargo run --release --quiet --bin bench -- run benchmarks/smoke.yaml --out "$smoke_dir/run" --quiet >/dev/null
-cargo run --release --quiet --bin bench -- compare "$smoke_dir/run" baselines/smoke.json
+# On GitHub Actions the verdict and the table (WORSE rows first) also go to the job's summary page.
+if [ -n "${GITHUB_STEP_SUMMARY:-}" ]; then
+  cargo run --release --quiet --bin bench -- compare "$smoke_dir/run" baselines/smoke.json --summary "$GITHUB_STEP_SUMMARY"
+else
+  cargo run --release --quiet --bin bench -- compare "$smoke_dir/run" baselines/smoke.json
+fi

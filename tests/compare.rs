@@ -105,7 +105,7 @@ fn unchanged_run_passes() {
     let o = compare(&run, &base, &[]);
     let out = text(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{out}{}", text(&o.stderr));
-    for method in ["greedy-tour-sa", "greedy-circle-fcfs"] {
+    for method in ["greedy-tour-sa", "greedy-tour-fcfs"] {
         for metric in ["f1_task_s", "f2_j", "completed", "hypervolume"] {
             assert_eq!(verdict(row(&out, method, metric)), "ok", "{out}");
         }
@@ -128,10 +128,7 @@ fn hypervolume_below_the_baseline_beyond_tolerance_fails() {
     let r = row(&out, "greedy-tour-sa", "hypervolume");
     assert_eq!(verdict(r), "WORSE", "{out}");
     assert!(r.contains("-9.09%") && r.contains("(5%)"), "{r}");
-    assert_eq!(
-        verdict(row(&out, "greedy-circle-fcfs", "hypervolume")),
-        "ok"
-    );
+    assert_eq!(verdict(row(&out, "greedy-tour-fcfs", "hypervolume")), "ok");
     assert_eq!(verdict(row(&out, "greedy-tour-sa", "f1_task_s")), "ok");
     assert!(out.contains("result: FAIL"), "{out}");
 }
@@ -176,16 +173,13 @@ fn costs_are_better_lower() {
     let o = compare(&run, &b, &[]);
     let out = text(&o.stdout);
     assert_eq!(o.status.code(), Some(1), "{out}");
-    assert_eq!(
-        verdict(row(&out, "greedy-circle-fcfs", "f1_task_s")),
-        "WORSE"
-    );
+    assert_eq!(verdict(row(&out, "greedy-tour-fcfs", "f1_task_s")), "WORSE");
     let b = edited(&base, "f1-up.json", |v| scale(v, 1, "f1_task_s", 1.1));
     let o = compare(&run, &b, &[]);
     let out = text(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{out}");
     assert_eq!(
-        verdict(row(&out, "greedy-circle-fcfs", "f1_task_s")),
+        verdict(row(&out, "greedy-tour-fcfs", "f1_task_s")),
         "better"
     );
 }
@@ -228,7 +222,7 @@ fn a_method_new_in_the_run_passes() {
     let out = text(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{out}");
     assert!(
-        out.contains("methods new in the run: `greedy-circle-fcfs`"),
+        out.contains("methods new in the run: `greedy-tour-fcfs`"),
         "{out}"
     );
 }
@@ -343,4 +337,167 @@ fn save_baseline_into_a_missing_folder_is_bad_input_before_running() {
         "{err}"
     );
     assert!(!out.exists());
+}
+
+/// A hand-built pair: a results directory (`summary.json`, and `suite.resolved.yaml` whose
+/// provenance says the tree was edited, or no such file) and a baseline file (`git_dirty` as
+/// given, or absent as in files older than the field).
+fn hand_built(
+    dir: &Path,
+    run_dirty: Option<bool>,
+    baseline_dirty: Option<Option<bool>>,
+) -> (PathBuf, PathBuf) {
+    let run = dir.join("run");
+    std::fs::create_dir(&run).expect("mkdir");
+    let est = |mean: f64| serde_json::json!({"mean": mean, "ci95": null, "n": 2});
+    let summary = |f1: f64, hv: f64| {
+        serde_json::json!({"format": 1, "suite": "hand", "methods": [
+            {"method": "sa|x", "seeds_ok": 2, "seeds_failed": 0,
+             "metrics": {"f1_task_s": est(f1), "f2_j": est(200.0)}},
+            {"method": "fcfs", "seeds_ok": 2, "seeds_failed": 0,
+             "metrics": {"f1_task_s": est(500.0), "hypervolume": est(hv)}},
+        ]})
+    };
+    std::fs::write(run.join("summary.json"), summary(420.0, 30.0).to_string()).expect("write");
+    if let Some(d) = run_dirty {
+        std::fs::write(
+            run.join("suite.resolved.yaml"),
+            format!(
+                "name: hand\nprovenance:\n  git_commit: abc123\n  git_dirty: {d}\n  host: h\n  \
+                 mecbench_version: 0.1.0\n  started_utc: 20261216T000000Z\n"
+            ),
+        )
+        .expect("write");
+    }
+    let mut b = serde_json::json!({
+        "format": "mecbench-baseline/1", "suite": "hand", "git_commit": "def456",
+        "created_utc": "20261216T120000Z", "summary": summary(400.0, 25.0),
+    });
+    if let Some(d) = baseline_dirty {
+        b["git_dirty"] = serde_json::json!(d);
+    }
+    let base = dir.join("base.json");
+    std::fs::write(&base, serde_json::to_string_pretty(&b).expect("json")).expect("write");
+    (run, base)
+}
+
+#[test]
+fn summary_file_gets_the_markdown_appended() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = hand_built(dir.path(), Some(false), Some(Some(true)));
+    let file = dir.path().join("step-summary.md");
+    std::fs::write(&file, "# earlier step\n").expect("write");
+    let o = compare(&run, &base, &["--summary", s(&file)]);
+    let out = text(&o.stdout);
+    // f1 of `sa|x` 420 against 400: 5% worse, beyond 1%; fcfs's hypervolume 30 against 25
+    // (+20%) is better.
+    assert_eq!(o.status.code(), Some(1), "{out}{}", text(&o.stderr));
+    let expected = [
+        "# earlier step".to_string(),
+        "### bench compare hand: FAIL".into(),
+        "".into(),
+        "4 of 4 rows checked: 1 WORSE, 1 better".into(),
+        "".into(),
+        format!(
+            "- run: `{}` (commit `abc123`)",
+            run.join("summary.json").display()
+        ),
+        format!(
+            "- baseline: `{}` (commit `def456`, changes not committed, created 20261216T120000Z)",
+            base.display()
+        ),
+        "- **warning**: the baseline was made from a tree with changes not committed (on \
+         commit def456): its numbers may come from no commit; remake it from a clean tree"
+            .into(),
+        "".into(),
+        "| status | method | metric | baseline | run | change | tolerance |".into(),
+        "|---|---|---|---:|---:|---:|---:|".into(),
+        "| **WORSE** | sa\\|x | f1_task_s | 400 | 420 | +20 (+5.00%) | ±4 (1%) |".into(),
+        "| ok | sa\\|x | f2_j | 200 | 200 | 0 (0%) | ±2 (1%) |".into(),
+        "| ok | fcfs | f1_task_s | 500 | 500 | 0 (0%) | ±5 (1%) |".into(),
+        "| better | fcfs | hypervolume | 25 | 30 | +5 (+20.00%) | ±0.25 (1%) |".into(),
+        "".into(),
+        "- methods missing from the run: none".into(),
+        "- methods new in the run: none".into(),
+        "".into(),
+    ];
+    let written = std::fs::read_to_string(&file).expect("read");
+    assert_eq!(written.lines().collect::<Vec<_>>(), expected, "{written}");
+    // The terminal report is today's, with the warning under the files.
+    assert!(out.contains(
+        "(commit def456, created 20261216T120000Z)\nwarning: the baseline was made from a tree \
+         with changes not committed (on commit def456)"
+    ), "{out}");
+    assert!(
+        out.contains("| sa\\|x | f1_task_s | lower | 400 | 420 | +20 | +5.00% | ±4 (1%) | WORSE |"),
+        "{out}"
+    );
+    // A second compare appends again.
+    let o = compare(
+        &run,
+        &base,
+        &["--summary", s(&file), "--format", "markdown"],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    let md = text(&o.stdout);
+    assert_eq!(
+        md.lines().collect::<Vec<_>>(),
+        expected[1..expected.len() - 1]
+    );
+    let twice = std::fs::read_to_string(&file).expect("read");
+    assert_eq!(twice, format!("{written}{md}\n"));
+}
+
+#[test]
+fn a_run_from_an_edited_tree_is_warned_of_and_old_files_read_as_unknown() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // The run's tree was edited; the baseline has no `git_dirty` (an older file).
+    let (run, base) = hand_built(dir.path(), Some(true), None);
+    let o = compare(&run, &base, &["--tolerance", "f1_task_s=0.1,0"]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}{}", text(&o.stderr));
+    let warnings: Vec<&str> = out.lines().filter(|l| l.starts_with("warning:")).collect();
+    assert_eq!(
+        warnings,
+        ["warning: the run came from a tree with changes not committed (on commit abc123)"]
+    );
+    // No suite.resolved.yaml at all, and a clean baseline: nothing to warn of.
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = hand_built(dir.path(), None, Some(Some(false)));
+    let o = compare(&run, &base, &["--tolerance", "f1_task_s=0.1,0"]);
+    let out = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(!out.contains("warning"), "{out}");
+    let o = compare(&run, &base, &["--format", "markdown"]);
+    let md = text(&o.stdout);
+    assert!(md.contains("(commit unknown)"), "{md}");
+}
+
+#[test]
+fn a_summary_file_in_a_missing_folder_is_bad_input() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = hand_built(dir.path(), None, None);
+    let file = dir.path().join("nope").join("s.md");
+    let o = compare(&run, &base, &["--summary", s(&file)]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--summary") && err.contains("nope"), "{err}");
+    assert!(o.stdout.is_empty());
+}
+
+#[test]
+fn a_baseline_records_whether_the_tree_was_edited() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    let b = read_json(&base);
+    let resolved = std::fs::read_to_string(run.join("suite.resolved.yaml")).expect("read");
+    let y: serde_yaml::Value = serde_yaml::from_str(&resolved).expect("yaml");
+    let p = &y["provenance"];
+    // The same answer in both files: true or false where git runs, null where it does not.
+    assert_eq!(p["git_dirty"].as_bool(), b["git_dirty"].as_bool(), "{b}");
+    assert_eq!(p["git_commit"].as_str(), b["git_commit"].as_str(), "{b}");
+    assert!(
+        b["git_dirty"].is_boolean() || b["git_dirty"].is_null(),
+        "{b}"
+    );
 }

@@ -3,6 +3,9 @@
 # the smoke suite's baseline gate), on Debian, where the scripts install what they need with
 # apt-get. libtorch (PyPI's torch wheel, about 4.7 GB) is cached across runs in
 # ~/.cache/mecbench, the folder scripts/setup.sh installs it into (MECBENCH_CACHE moves it).
+# The gate's verdict and table (WORSE rows first) go to the job's summary page: scripts/test.sh
+# passes `--summary "$GITHUB_STEP_SUMMARY"` to `bench compare` when GitHub sets that variable.
+# tests/gate.rs checks that this file runs `bash .ci/run` and caches setup.sh's libtorch folder.
 name: ci
 
 on:
@@ -38,5 +41,6 @@ jobs:
             target
           key: cargo-${{ runner.os }}-${{ hashFiles('Cargo.lock') }}
           restore-keys: cargo-${{ runner.os }}-
-      - name: Tests and the baseline gate (what .ci/run runs)
+      # The smoke gate's markdown lands in $GITHUB_STEP_SUMMARY from this step (scripts/test.sh).
+      - name: Tests and the baseline gate (what .ci/run runs), its summary on the job page
         run: bash .ci/run

@@ -81,19 +81,7 @@ pub enum Command {
     },
     /// Compare a results directory's summary with a baseline file, metric by metric. Exit 1
     /// when a metric is worse beyond its tolerance or a baseline method is missing.
-    Compare {
-        /// The results directory (its summary.json is read).
-        dir: PathBuf,
-        /// The baseline file (written by `bench run --save-baseline`).
-        baseline: PathBuf,
-        /// A metric's tolerance, repeatable: it fails when it moves the bad way by more than
-        /// max(REL * |baseline|, ABS) (default 0.01,1e-9 for every metric).
-        #[arg(long = "tolerance", value_name = "METRIC=REL,ABS")]
-        tolerance: Vec<String>,
-        /// Tolerate methods (and metrics) of the baseline that the run lacks.
-        #[arg(long)]
-        lenient: bool,
-    },
+    Compare(compare::Args),
     /// Write the reports of a results directory again (tables, SVG figures, report.html) from
     /// its suite.resolved.yaml and runs.jsonl, e.g. after a run was stopped half way.
     Report {
@@ -176,12 +164,7 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<i32> {
         Command::Validate { suite } => validate::cmd(&suite),
         Command::Env { suite } => env::cmd(&suite),
         Command::Run(args) => run::cmd(args),
-        Command::Compare {
-            dir,
-            baseline,
-            tolerance,
-            lenient,
-        } => compare::cmd(&dir, &baseline, &tolerance, lenient),
+        Command::Compare(args) => compare::cmd(args),
         Command::Front {
             file,
             reference,

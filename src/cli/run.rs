@@ -140,10 +140,7 @@ pub fn cmd(args: Args) -> anyhow::Result<i32> {
                 outcome.failed
             );
         } else {
-            let base = compare::Baseline::new(
-                outcome.summary.clone(),
-                compare::run_git_commit(&outcome.dir),
-            );
+            let base = compare::Baseline::of_run(outcome.summary.clone(), &outcome.dir);
             compare::write_baseline(b, &base).context("writing the baseline")?;
             println!("baseline written to {}", b.display());
         }

@@ -1,8 +1,13 @@
 //! Baselines and regression checks: a run's summary saved as a baseline file, and the comparison
 //! of a later run's summary against it, metric by metric, within tolerances.
 //!
-//! A baseline is `{"format": "mecbench-baseline/1", "suite", "git_commit", "created_utc",
-//! "summary"}`, where `summary` is the run's [`Summary`] as in `summary.json`.
+//! A baseline is `{"format": "mecbench-baseline/1", "suite", "git_commit", "git_dirty",
+//! "created_utc", "summary"}`, where `summary` is the run's [`Summary`] as in `summary.json`
+//! (`git_dirty` may be absent, in files written before it existed: unknown).
+//!
+//! A comparison is reported as text ([`Comparison::to_markdown`], the terminal's report) or as
+//! a markdown summary for a CI page such as GitHub's job summary
+//! ([`Comparison::to_summary_markdown`]).
 
 use super::escape::{markdown, printable};
 use super::METRICS;
@@ -124,6 +129,10 @@ pub struct Baseline {
     pub suite: String,
     /// The git commit of the harness that made the run (`null` when unknown).
     pub git_commit: Option<String>,
+    /// Whether the harness's tree had changes not committed when the run started (`null` or
+    /// absent when unknown): then the baseline's numbers may come from no commit.
+    #[serde(default)]
+    pub git_dirty: Option<bool>,
     /// When the baseline was written (UTC, `YYYYMMDDTHHMMSSZ`).
     pub created_utc: String,
     /// The run's summary, as in its `summary.json`.
@@ -131,22 +140,25 @@ pub struct Baseline {
 }
 
 impl Baseline {
-    /// A baseline of `summary`, stamped now.
-    pub fn new(summary: Summary, git_commit: Option<String>) -> Baseline {
+    /// A baseline of `summary`, stamped now, from a run at `git_commit` on a tree that was
+    /// edited (`git_dirty`), each where known.
+    pub fn new(summary: Summary, git_commit: Option<String>, git_dirty: Option<bool>) -> Baseline {
         Baseline {
             format: BASELINE_FORMAT.to_string(),
             suite: summary.suite.clone(),
             git_commit,
+            git_dirty,
             created_utc: crate::results::utc_timestamp(),
             summary,
         }
     }
-}
 
-/// The git commit recorded in a results directory's `suite.resolved.yaml` (its provenance), if
-/// any.
-pub fn run_git_commit(dir: &Path) -> Option<String> {
-    ResultsDir::new(dir).provenance()?.git_commit
+    /// A baseline of `summary`, the summary of the results directory `dir`, with the git commit
+    /// and tree state its `suite.resolved.yaml` records.
+    pub fn of_run(summary: Summary, dir: &Path) -> Baseline {
+        let p = ResultsDir::new(dir).provenance().unwrap_or_default();
+        Baseline::new(summary, p.git_commit, p.git_dirty)
+    }
 }
 
 /// Writes `baseline` to `path` as pretty JSON, atomically.
@@ -670,6 +682,103 @@ impl Comparison {
         for n in &self.notes {
             out.push_str(&format!("note: {}\n", printable(n)));
         }
+        out.push_str(&format!(
+            "\nresult: {} ({} of {} rows checked; {})\n",
+            self.verdict_word(),
+            self.checked(),
+            self.rows.len(),
+            self.reasons().join(", ")
+        ));
+        out
+    }
+}
+
+/// Where the two sides of a comparison came from, for the reports' headers and their warnings.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Sources {
+    /// The run's `summary.json`, as a path to show.
+    pub run_summary: String,
+    /// The git commit of the run's harness (from its `suite.resolved.yaml`), where known.
+    pub run_commit: Option<String>,
+    /// Whether the run's harness tree had changes not committed, where known.
+    pub run_dirty: Option<bool>,
+    /// The baseline file, as a path to show.
+    pub baseline_file: String,
+    /// The git commit of the baseline's run, where known.
+    pub baseline_commit: Option<String>,
+    /// Whether the baseline's run came from a tree with changes not committed, where known.
+    pub baseline_dirty: Option<bool>,
+    /// When the baseline was written.
+    pub baseline_created: String,
+}
+
+impl Sources {
+    /// The sources of a comparison of the results directory `dir` with `baseline`, read from
+    /// the file `baseline_path`: the run's provenance is its `suite.resolved.yaml`'s.
+    pub fn of(dir: &Path, baseline_path: &Path, baseline: &Baseline) -> Sources {
+        let run = ResultsDir::new(dir).provenance().unwrap_or_default();
+        Sources {
+            run_summary: ResultsDir::new(dir).summary_json().display().to_string(),
+            run_commit: run.git_commit,
+            run_dirty: run.git_dirty,
+            baseline_file: baseline_path.display().to_string(),
+            baseline_commit: baseline.git_commit.clone(),
+            baseline_dirty: baseline.git_dirty,
+            baseline_created: baseline.created_utc.clone(),
+        }
+    }
+
+    /// One warning per side that came from a tree with changes not committed, without the
+    /// `warning: ` prefix; none when both were clean or unknown.
+    pub fn warnings(&self) -> Vec<String> {
+        let at = |c: &Option<String>| match c {
+            Some(c) => format!(" (on commit {})", printable(c)),
+            None => String::new(),
+        };
+        let mut w = Vec::new();
+        if self.baseline_dirty == Some(true) {
+            w.push(format!(
+                "the baseline was made from a tree with changes not committed{}: its numbers \
+                 may come from no commit; remake it from a clean tree",
+                at(&self.baseline_commit)
+            ));
+        }
+        if self.run_dirty == Some(true) {
+            w.push(format!(
+                "the run came from a tree with changes not committed{}",
+                at(&self.run_commit)
+            ));
+        }
+        w
+    }
+}
+
+/// `commit` as a code span, `unknown` when none, and a mark when its tree was edited.
+fn commit_md(commit: &Option<String>, dirty: Option<bool>) -> String {
+    let c = commit
+        .as_deref()
+        .map(code)
+        .unwrap_or_else(|| "unknown".into());
+    if dirty == Some(true) {
+        format!("{c}, changes not committed")
+    } else {
+        c
+    }
+}
+
+impl Comparison {
+    /// `PASS` or `FAIL` ([`Comparison::passed`]).
+    pub fn verdict_word(&self) -> &'static str {
+        if self.passed() {
+            "PASS"
+        } else {
+            "FAIL"
+        }
+    }
+
+    /// Why the run passed or failed: nothing checked (when so), the WORSE and better rows, what
+    /// is missing.
+    fn reasons(&self) -> Vec<String> {
         let better = self
             .rows
             .iter()
@@ -700,13 +809,111 @@ impl Comparison {
                 }
             ));
         }
+        why
+    }
+
+    /// The terminal's report: the suite, the two files, a warning per side from an edited
+    /// tree, then [`Comparison::to_markdown`].
+    pub fn to_text(&self, src: &Sources) -> String {
+        // The strings of the two files are shown escaped: a baseline is not validated as a
+        // suite is.
+        let mut out = format!(
+            "# compare: {}\n\nrun: {}\nbaseline: {} (commit {}, created {})\n",
+            markdown(&self.run_suite),
+            printable(&src.run_summary),
+            printable(&src.baseline_file),
+            printable(src.baseline_commit.as_deref().unwrap_or("unknown")),
+            printable(&src.baseline_created)
+        );
+        for w in src.warnings() {
+            out.push_str(&format!("warning: {w}\n"));
+        }
+        out.push('\n');
+        out.push_str(&self.to_markdown());
+        out
+    }
+
+    /// The markdown summary for a CI page (GitHub's `$GITHUB_STEP_SUMMARY`): a heading with the
+    /// verdict, why, the two files, the warnings, then one table row per (method, metric) with
+    /// the baseline, the run, the change, the tolerance and the status, WORSE rows first (the
+    /// others in the table's order), then what is missing or new. Names are escaped for
+    /// markdown ([`markdown`]; file paths and commits in code spans).
+    pub fn to_summary_markdown(&self, src: &Sources) -> String {
+        let mut out = format!(
+            "### bench compare {}: {}\n\n",
+            markdown(&self.run_suite),
+            self.verdict_word()
+        );
         out.push_str(&format!(
-            "\nresult: {} ({} of {} rows checked; {})\n",
-            if self.passed() { "PASS" } else { "FAIL" },
+            "{} of {} rows checked: {}\n\n",
             self.checked(),
             self.rows.len(),
-            why.join(", ")
+            self.reasons().join(", ")
         ));
+        out.push_str(&format!(
+            "- run: {} (commit {})\n",
+            code(&src.run_summary),
+            commit_md(&src.run_commit, src.run_dirty)
+        ));
+        out.push_str(&format!(
+            "- baseline: {} (commit {}, created {})\n",
+            code(&src.baseline_file),
+            commit_md(&src.baseline_commit, src.baseline_dirty),
+            markdown(&src.baseline_created)
+        ));
+        if self.baseline_suite != self.run_suite {
+            out.push_str(&format!(
+                "- note: the baseline is of suite {}, the run of suite {}\n",
+                code(&self.baseline_suite),
+                code(&self.run_suite)
+            ));
+        }
+        for w in src.warnings() {
+            out.push_str(&format!("- **warning**: {}\n", markdown(&w)));
+        }
+        out.push_str("\n| status | method | metric | baseline | run | change | tolerance |\n");
+        out.push_str("|---|---|---|---:|---:|---:|---:|\n");
+        let worse = self.rows.iter().filter(|r| r.verdict == Verdict::Worse);
+        let rest = self.rows.iter().filter(|r| r.verdict != Verdict::Worse);
+        for r in worse.chain(rest) {
+            let change = r.run - r.baseline;
+            let status = match r.verdict {
+                Verdict::Worse => "**WORSE**",
+                v => v.label(),
+            };
+            out.push_str(&format!(
+                "| {status} | {} | {} | {} | {} | {} ({}) | {} |\n",
+                markdown(&r.method),
+                markdown(&r.metric),
+                fmt_num(r.baseline),
+                fmt_num(r.run),
+                fmt_signed(change),
+                fmt_percent(change, r.baseline),
+                fmt_tolerance(r)
+            ));
+        }
+        out.push_str(&format!(
+            "\n- methods missing from the run: {}\n",
+            list(&self.missing_methods)
+        ));
+        out.push_str(&format!(
+            "- methods new in the run: {}\n",
+            list(&self.new_methods)
+        ));
+        if !self.missing_metrics.is_empty() {
+            let m: Vec<String> = self
+                .missing_metrics
+                .iter()
+                .map(|(method, key)| markdown(&format!("{method}: {key}")))
+                .collect();
+            out.push_str(&format!(
+                "- metrics missing from the run: {}\n",
+                m.join(", ")
+            ));
+        }
+        for n in &self.notes {
+            out.push_str(&format!("- note: {}\n", markdown(n)));
+        }
         out
     }
 }
@@ -867,6 +1074,111 @@ mod tests {
     }
 
     #[test]
+    fn summary_markdown_puts_worse_rows_first() {
+        let base = summary(&[
+            (
+                "a|b",
+                &[("f1_task_s", 100.0), ("f2_j", 50.0), ("steps_per_s", 10.0)],
+            ),
+            ("c", &[("f1_task_s", 7.0), ("hypervolume", 10.0)]),
+        ]);
+        let run = summary(&[
+            (
+                "a|b",
+                &[("f1_task_s", 102.0), ("f2_j", 50.0), ("steps_per_s", 20.0)],
+            ),
+            ("c", &[("f1_task_s", 7.5), ("hypervolume", 12.0)]),
+        ]);
+        let c = compare(&base, &run, &Tolerances::default(), false);
+        let src = Sources {
+            run_summary: "r/summary.json".into(),
+            run_commit: Some("abc".into()),
+            run_dirty: Some(true),
+            baseline_file: "b.json".into(),
+            baseline_commit: None,
+            baseline_dirty: None,
+            baseline_created: "20261216T000000Z".into(),
+        };
+        // Tolerances by hand: 1% of 100 = 1, of 7 = 0.07, of 50 = 0.5, of 10 = 0.1; c's f1 is
+        // 0.5 up (7.14%), beyond its 0.07.
+        let expected = [
+            "### bench compare t: FAIL",
+            "",
+            "4 of 5 rows checked: 2 WORSE, 1 better",
+            "",
+            "- run: `r/summary.json` (commit `abc`, changes not committed)",
+            "- baseline: `b.json` (commit unknown, created 20261216T000000Z)",
+            "- **warning**: the run came from a tree with changes not committed (on commit abc)",
+            "",
+            "| status | method | metric | baseline | run | change | tolerance |",
+            "|---|---|---|---:|---:|---:|---:|",
+            "| **WORSE** | a\\|b | f1_task_s | 100 | 102 | +2 (+2.00%) | ±1 (1%) |",
+            "| **WORSE** | c | f1_task_s | 7 | 7.5 | +0.5 (+7.14%) | ±0.07 (1%) |",
+            "| ok | a\\|b | f2_j | 50 | 50 | 0 (0%) | ±0.5 (1%) |",
+            "| not checked | a\\|b | steps_per_s | 10 | 20 | +10 (+100.00%) | - |",
+            "| better | c | hypervolume | 10 | 12 | +2 (+20.00%) | ±0.1 (1%) |",
+            "",
+            "- methods missing from the run: none",
+            "- methods new in the run: none",
+        ];
+        let md = c.to_summary_markdown(&src);
+        assert_eq!(md.lines().collect::<Vec<_>>(), expected, "{md}");
+        assert!(md.ends_with("none\n"));
+        // The text report warns of the edited tree above the table.
+        let text = c.to_text(&src);
+        assert!(
+            text.starts_with(
+                "# compare: t\n\nrun: r/summary.json\nbaseline: b.json (commit unknown, created \
+             20261216T000000Z)\nwarning: the run came from a tree with changes not committed \
+             (on commit abc)\n\n| method |"
+            ),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_baseline_from_an_edited_tree_is_warned_of() {
+        let mut src = Sources {
+            baseline_commit: Some("def".into()),
+            baseline_dirty: Some(true),
+            run_dirty: Some(false),
+            ..Default::default()
+        };
+        assert_eq!(
+            src.warnings(),
+            [
+                "the baseline was made from a tree with changes not committed (on commit def): \
+              its numbers may come from no commit; remake it from a clean tree"
+            ]
+        );
+        // Clean or unknown: no warning.
+        src.baseline_dirty = None;
+        assert!(src.warnings().is_empty());
+        src.baseline_dirty = Some(false);
+        assert!(src.warnings().is_empty());
+    }
+
+    #[test]
+    fn summary_markdown_of_missing_methods_under_lenient() {
+        let base = summary(&[("a", &[("f2_j", 5.0)]), ("gone", &[("f2_j", 1.0)])]);
+        let run = summary(&[("a", &[("f2_j", 5.0)]), ("n*w", &[("f2_j", 1.0)])]);
+        let md = compare(&base, &run, &Tolerances::default(), true)
+            .to_summary_markdown(&Sources::default());
+        let lines: Vec<&str> = md.lines().collect();
+        assert_eq!(lines[0], "### bench compare t: PASS");
+        assert_eq!(
+            lines[2],
+            "1 of 1 rows checked: 0 WORSE, 0 better, 1 method(s) and 0 metric(s) missing \
+             (tolerated: --lenient)"
+        );
+        assert_eq!(
+            lines[lines.len() - 2],
+            "- methods missing from the run: `gone`"
+        );
+        assert_eq!(lines[lines.len() - 1], "- methods new in the run: `n*w`");
+    }
+
+    #[test]
     fn numbers() {
         assert_eq!(fmt_num(0.0), "0");
         assert_eq!(fmt_num(3551.990465848318), "3551.99");
@@ -883,7 +1195,7 @@ mod tests {
 
     #[test]
     fn baseline_round_trip_and_format_errors() {
-        let b = Baseline::new(summary(&[("a", &[("f2_j", 5.0)])]), None);
+        let b = Baseline::new(summary(&[("a", &[("f2_j", 5.0)])]), None, None);
         let text = serde_json::to_string_pretty(&b).expect("json");
         assert!(text.contains("\"git_commit\": null"), "{text}");
         let p = Path::new("b.json");

@@ -524,21 +524,53 @@ pub fn utc_timestamp() -> String {
     )
 }
 
-/// The provenance of a run starting now: the git commit of the current folder, the host, the
-/// mecbench version and the UTC time.
-pub fn provenance_now() -> Provenance {
-    let git_commit = std::process::Command::new("git")
-        .args(["rev-parse", "HEAD"])
+/// The harness's source tree: the folder `bench` was built from (its git work tree), when it
+/// is still there; else the current folder.
+fn source_tree() -> PathBuf {
+    let built = Path::new(env!("CARGO_MANIFEST_DIR"));
+    if built.is_dir() {
+        built.to_path_buf()
+    } else {
+        PathBuf::from(".")
+    }
+}
+
+/// `git -C dir ARGS`'s standard output, when git runs and succeeds.
+fn git(dir: &Path, args: &[&str]) -> Option<String> {
+    std::process::Command::new("git")
+        .arg("-C")
+        .arg(dir)
+        // `git status` would otherwise take the index lock to refresh it, and fail while
+        // another run (a shard next door) holds it.
+        .arg("--no-optional-locks")
+        .args(args)
+        .stderr(std::process::Stdio::null())
         .output()
         .ok()
         .filter(|o| o.status.success())
-        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+        .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
+}
+
+/// The git commit of the work tree `dir` (`git rev-parse HEAD`) and whether it has changes not
+/// committed, untracked files included (`git status --porcelain` prints anything); each `None`
+/// when git is missing or `dir` is not in a git work tree.
+pub fn git_state(dir: &Path) -> (Option<String>, Option<bool>) {
+    let commit = git(dir, &["rev-parse", "HEAD"]).map(|s| s.trim().to_string());
+    let dirty = git(dir, &["status", "--porcelain"]).map(|s| !s.trim().is_empty());
+    (commit, dirty)
+}
+
+/// The provenance of a run starting now: the git commit of the harness's source tree and
+/// whether that tree was edited ([`git_state`]), the host, the mecbench version and the UTC time.
+pub fn provenance_now() -> Provenance {
+    let (git_commit, git_dirty) = git_state(&source_tree());
     let host = std::fs::read_to_string("/etc/hostname")
         .ok()
         .map(|s| s.trim().to_string())
         .or_else(|| std::env::var("HOSTNAME").ok());
     Provenance {
         git_commit,
+        git_dirty,
         host,
         mecbench_version: env!("CARGO_PKG_VERSION").to_string(),
         started_utc: utc_timestamp(),
@@ -610,6 +642,64 @@ mod tests {
         assert_eq!(p.git_commit.as_deref(), Some("abc123"));
         assert_eq!(p.host.as_deref(), Some("h"));
         assert_eq!(p.started_utc, "20261216T000000Z");
+    }
+
+    #[test]
+    fn git_state_sees_the_commit_and_edits() {
+        let tmp = tempfile::tempdir().unwrap();
+        let d = tmp.path();
+        // Not a work tree: both unknown.
+        assert_eq!(git_state(d), (None, None));
+        let git = |args: &[&str]| {
+            let ok = std::process::Command::new("git")
+                .arg("-C")
+                .arg(d)
+                .args(["-c", "user.name=t", "-c", "user.email=t@t"])
+                .args(args)
+                .output()
+                .map(|o| o.status.success())
+                .unwrap_or(false);
+            assert!(ok, "git {args:?}");
+        };
+        git(&["init", "-q"]);
+        std::fs::write(d.join("a.txt"), "1\n").unwrap();
+        git(&["add", "a.txt"]);
+        git(&["commit", "-q", "-m", "one"]);
+        let (commit, dirty) = git_state(d);
+        let commit = commit.expect("a commit");
+        assert!(
+            commit.len() == 40 && commit.bytes().all(|b| b.is_ascii_hexdigit()),
+            "{commit}"
+        );
+        assert_eq!(dirty, Some(false));
+        // An edit of a tracked file, then an untracked file alone: each is a dirty tree.
+        std::fs::write(d.join("a.txt"), "2\n").unwrap();
+        assert_eq!(git_state(d), (Some(commit.clone()), Some(true)));
+        git(&["checkout", "-q", "--", "a.txt"]);
+        assert_eq!(git_state(d).1, Some(false));
+        std::fs::write(d.join("new.txt"), "x").unwrap();
+        assert_eq!(git_state(d), (Some(commit), Some(true)));
+    }
+
+    #[test]
+    fn provenance_without_git_dirty_reads_as_unknown() {
+        // A suite.resolved.yaml written before `git_dirty` existed.
+        let tmp = tempfile::tempdir().unwrap();
+        let d = ResultsDir::new(tmp.path());
+        std::fs::write(
+            d.resolved(),
+            "name: x\nprovenance:\n  git_commit: abc123\n  host: h\n  \
+             mecbench_version: 0.1.0\n  started_utc: 20261216T000000Z\n",
+        )
+        .unwrap();
+        assert_eq!(d.provenance().unwrap().git_dirty, None);
+        std::fs::write(
+            d.resolved(),
+            "name: x\nprovenance:\n  git_commit: abc123\n  git_dirty: true\n  host: h\n  \
+             mecbench_version: 0.1.0\n  started_utc: 20261216T000000Z\n",
+        )
+        .unwrap();
+        assert_eq!(d.provenance().unwrap().git_dirty, Some(true));
     }
 
     #[test]

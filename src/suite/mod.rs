@@ -236,6 +236,11 @@ pub struct GridSpec {
 pub struct Provenance {
     /// The git commit of the harness, if known.
     pub git_commit: Option<String>,
+    /// Whether the harness's source tree had changes not committed (`git status --porcelain`
+    /// printed something) when the run started: the results may then come from no commit.
+    /// `None` when unknown: no git, or a file written before this field existed.
+    #[serde(default)]
+    pub git_dirty: Option<bool>,
     /// The host that ran it.
     pub host: Option<String>,
     /// The mecbench version.
