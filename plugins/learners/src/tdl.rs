@@ -175,6 +175,7 @@ fn sign(x: f64) -> f64 {
 /// Eq. 28, the target means: mu_hat_t = mu_old(s_t) + sign(A_w,t) min(1, sqrt(y2_max) / ||y_t||)
 /// y_t sigma_old, with y2_max = 2 alpha. `mu_old` and `y` are rows of `sigma_old.len()` values,
 /// one row per entry of `adv_w`.
+#[cfg(test)]
 pub(crate) fn target_means(
     mu_old: &[f32],
     y: &[f32],
@@ -185,7 +186,7 @@ pub(crate) fn target_means(
     target_means_with(mu_old, y, sigma_old, adv_w, y2_max, MeanTarget::Sign)
 }
 
-/// [`target_means`] with the step size of `mode`: under [`MeanTarget::Scaled`] sign(A_w,t) is
+/// Eq. 28's target means (see `target_means`) with the step size of `mode`: under [`MeanTarget::Scaled`] sign(A_w,t) is
 /// replaced by clamp(A_w,t / mean_k |A_w,k|, -3, 3).
 pub(crate) fn target_means_with(
     mu_old: &[f32],
@@ -227,7 +228,7 @@ pub(crate) fn target_means_with(
 /// samples far from the mean on either side do better than samples near it (E|y_j| =
 /// sqrt(2 / pi) for y_j ~ N(0, 1)). A spread well above zero with a drive near zero is a
 /// symmetric saddle: both directions of dimension j improve, so the sign-only targets of eq. 28
-/// cancel while eq. 27 widens sigma. Rows as in [`target_means`].
+/// cancel while eq. 27 widens sigma. Rows as in [`target_means_with`].
 pub(crate) fn target_drive(
     mu_old: &[f32],
     mu_hat: &[f32],
@@ -253,7 +254,7 @@ pub(crate) fn target_drive(
 }
 
 /// Eq. 27, the target variances: sigma_hat_t^2 = (a_t - mu_old(s_t))^2 where A_w,t > 0, else
-/// sigma_old^2; rows as in [`target_means`].
+/// sigma_old^2; rows as in [`target_means_with`].
 pub(crate) fn target_variances(
     actions: &[f32],
     mu_old: &[f32],
@@ -777,11 +778,16 @@ mod tests {
         use std::sync::Arc;
         tch::set_num_threads(1);
         let iters: usize = env_or("TDL_UAV_ITERS", 60);
-        let env_cfg = EnvConfig {
-            gds: 5,
-            area_m: [500.0, 500.0],
-            slots: 100,
-            ..EnvConfig::default()
+        // `TDL_UAV_ENV` (YAML, e.g. "{gds: 5, area_m: [500, 500], slots: 100, preset: learnable}")
+        // replaces the small paper instance; `TDL_UAV_W1` sets w = (w1, 1 - w1).
+        let env_cfg = match std::env::var("TDL_UAV_ENV") {
+            Ok(_) => cfg_from_env::<EnvConfig>("TDL_UAV_ENV"),
+            Err(_) => EnvConfig {
+                gds: 5,
+                area_m: [500.0, 500.0],
+                slots: 100,
+                ..EnvConfig::default()
+            },
         };
         let f: EnvFactory = Arc::new(move || {
             Box::new(UavMecMoEnv::new(
@@ -790,7 +796,8 @@ mod tests {
                 Arc::new(mecbench_schedulers::Fcfs {}),
             )) as Box<dyn MoEnv>
         });
-        let w = [0.5, 0.5];
+        let w1: f64 = env_or("TDL_UAV_W1", 0.5);
+        let w = [w1, 1.0 - w1];
         // `TDL_UAV_CFG` (YAML, e.g. "init_std: 1.0") overrides the defaults.
         let cfg: Tdl = cfg_from_env("TDL_UAV_CFG");
         let mut a = agent(&cfg, &f, &w, 1);
