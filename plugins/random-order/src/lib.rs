@@ -39,7 +39,9 @@ pub struct RandomOrder {}
 #[typetag::serde(name = "random")]
 impl Scheduler for RandomOrder {
     /// A uniformly random permutation of the queue, by Fisher-Yates. All randomness comes from
-    /// `rng` (the cell's scheduler stream), so a seed gives the same orders on every run.
+    /// `rng` (the episode's scheduler stream), so a seed gives the same orders on every run.
+    /// The contract (called at most once per slot, what the queue holds, how the CPU runs the
+    /// order) is in the docs of [`mecbench_sdk::scheduler`].
     fn order(
         &self,
         queue: &[QueuedTask],

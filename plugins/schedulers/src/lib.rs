@@ -9,7 +9,8 @@
 //! | `sa`       | [`SimulatedAnnealing`]   | the paper's Algorithm 1, simulated annealing        |
 //!
 //! FCFS, SJF and PS break ties by arrival time at the UAV, then by upload order (`seq`), then by
-//! queue index, so their orders are fully determined by the queue. SA draws all its randomness
+//! queue index (the sdk's [`mecbench_sdk::scheduler::sort_by_key_then_arrival`], public for
+//! any scheduler crate), so their orders are fully determined by the queue. SA draws all its randomness
 //! from the `rng` argument, so a fixed seed gives a fixed order.
 //!
 //! The cost every scheduler is judged by is [`mecbench_sdk::schedule_cost`]: the sum over tasks of
@@ -19,14 +20,15 @@
 #![warn(missing_docs)]
 
 /// Defines the `Scheduler` impl (tag `$name`) and the registry entry of a scheduler that sorts
-/// the queue by `$key` ascending with [`sort_by_key_then_arrival`]'s ties; it uses no randomness
-/// and ignores `cpu_free_s`.
+/// the queue by `$key` ascending with the ties of the sdk's
+/// [`sort_by_key_then_arrival`](mecbench_sdk::scheduler::sort_by_key_then_arrival); it uses no
+/// randomness and ignores `cpu_free_s`.
 macro_rules! key_scheduler {
     ($ty:ident, $name:tt, $summary:tt, $key:expr) => {
         #[typetag::serde(name = $name)]
         impl mecbench_sdk::Scheduler for $ty {
             fn order(&self, q: &[QueuedTask], _: f64, _: &mut SimRng, out: &mut Vec<usize>) {
-                crate::sort_by_key_then_arrival(q, out, $key);
+                mecbench_sdk::scheduler::sort_by_key_then_arrival(q, out, $key);
             }
         }
 
@@ -46,27 +48,8 @@ pub use priority::Priority;
 pub use sa::{SaInit, SimulatedAnnealing};
 pub use sjf::Sjf;
 
+use mecbench_sdk::scheduler::sort_by_key_then_arrival;
 use mecbench_sdk::QueuedTask;
-
-/// Writes into `order` (cleared first) the indices of `queue` sorted by `key` ascending, ties
-/// broken by arrival time at the UAV, then by upload order `seq`, then by index (env-model.md,
-/// "Small choices"). The comparison is total (`f64::total_cmp`), so the result is unique.
-pub(crate) fn sort_by_key_then_arrival(
-    queue: &[QueuedTask],
-    order: &mut Vec<usize>,
-    key: impl Fn(&QueuedTask) -> f64,
-) {
-    order.clear();
-    order.extend(0..queue.len());
-    order.sort_unstable_by(|&i, &j| {
-        let (a, b) = (&queue[i], &queue[j]);
-        key(a)
-            .total_cmp(&key(b))
-            .then_with(|| a.arrival_s.total_cmp(&b.arrival_s))
-            .then_with(|| a.seq.cmp(&b.seq))
-            .then_with(|| i.cmp(&j))
-    });
-}
 
 /// The order `fcfs` gives: by arrival time at the UAV, then `seq`, then index.
 pub(crate) fn fcfs_order(queue: &[QueuedTask], order: &mut Vec<usize>) {

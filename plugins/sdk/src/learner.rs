@@ -2,6 +2,42 @@
 //!
 //! A learner either builds a heuristic policy, which gives the simulator's direct control
 //! (env-model.md, step 3: heading, distance, the GDs to serve), or a trainable agent.
+//!
+//! # The contract
+//!
+//! - **When it is called.** [`Learner::build`] once per cell (a method x seed), and once more
+//!   per task of the evolutionary framework (one per weight of its warm-up), each time with its
+//!   own [`BuildContext`]; and once per method while the suite is read, to check it. A
+//!   [`HeuristicPolicy`] is built once per cell and then flies its evaluation episodes:
+//!   [`HeuristicPolicy::begin_episode`] once at the start of each (after
+//!   [`UavMecEnv::reset`]), [`HeuristicPolicy::control`] once per slot until
+//!   [`UavMecEnv::is_done`]. An [`Agent`] is trained with [`Agent::train`] on a [`VecEnv`] and
+//!   evaluated with [`Agent::act`] (`deterministic: true`) once per step; the framework makes
+//!   its later tasks with [`Agent::child`] and archives [`Agent::snapshot`]s.
+//! - **What it may assume.** A heuristic policy sees the whole simulator state through
+//!   [`UavMecEnv`] (SI units: m, s, J, bits); the slot it controls is [`UavMecEnv::slot`], with
+//!   the UAV at [`UavMecEnv::uav_position`] and that slot's arrivals already in the GD buffers.
+//!   Every method of a seed flies the same GD map and the same episodes (start position,
+//!   arrivals). An agent sees only observations (env-model.md, "Observation") and rewards.
+//! - **What it must return.** A [`DirectControl`] per slot: the simulator clips the distance to
+//!   `[0, v_max tau]`, flies a non-finite distance or heading as 0, and lets `serve` upload
+//!   alone only when it is eligible (a task waiting, inside the coverage disc), else nobody
+//!   uploads; a move that leaves the area is not flown and is penalised (see
+//!   [`crate::trajectory`]). An agent's actions lie in `[-1, 1]` (the simulator clips them and
+//!   reads NaN as 0).
+//! - **Rejecting a parameter.** Shape and range by serde while the suite is read (the error
+//!   names the file, line and key); what needs the environment (the observation size, the
+//!   number of objectives, the map) as [`PluginError::InvalidParam`] from `build` or
+//!   `begin_episode`. The harness calls both on a sample episode while it reads the suite, so
+//!   the user gets that error as bad input (exit 2), with the file, line and
+//!   `methods[i].learner`, before anything runs; in a cell (another seed's map) the error fails
+//!   that cell only (exit 1).
+//! - **Determinism.** A heuristic policy's random draws come from the `rng` of
+//!   [`HeuristicPolicy::control`], the episode's policy stream; an agent's from
+//!   [`BuildContext::seed`] and the seeds of [`Agent::child`] and [`Agent::snapshot`]. The
+//!   environments of training are seeded by the harness. Nothing else (time, thread, address)
+//!   may change a result: a suite gives the same `runs.jsonl` on every run, whatever `--jobs`
+//!   (wall times aside).
 
 use crate::env::UavMecEnv;
 use crate::mo::VecEnv;
@@ -67,6 +103,8 @@ pub struct TrainReport {
 }
 
 /// A trainable multi-objective agent with a vector critic, optimising the weighted return.
+/// `Send`: the framework trains its tasks on a thread pool. See the [module
+/// documentation](self) for the contract.
 pub trait Agent: Send {
     /// Trains for `iterations` policy updates on `envs` (an on-policy iteration is a batch of
     /// `steps_per_iter` steps then its epochs; an off-policy one is `steps_per_iter` steps with
@@ -95,10 +133,13 @@ pub trait Agent: Send {
     fn load(&mut self, dir: &Path) -> Result<(), PluginError>;
 }
 
-/// A learner's configuration.
+/// A learner's configuration: plain configuration, shared by every cell and thread. See the
+/// [module documentation](self) for the contract.
 #[typetag::serde(tag = "kind")]
 pub trait Learner: Send + Sync + Debug {
-    /// Builds the policy for an environment and a weight.
+    /// Builds the policy for an environment and a weight: once per cell, per framework task, and
+    /// once while the suite is read. A parameter that cannot work with `ctx` is a
+    /// [`PluginError::InvalidParam`] naming the plugin and the parameter.
     fn build(&self, ctx: &BuildContext) -> Result<LearnerInstance, PluginError>;
 
     /// A short label for method names made by a suite's `grid:` (`{learner}`); the tag by
@@ -108,10 +149,15 @@ pub trait Learner: Send + Sync + Debug {
     }
 }
 
-/// A fixed control rule that sees the whole simulator state.
+/// A fixed control rule that sees the whole simulator state. Built once per cell, it flies all
+/// of the cell's evaluation episodes: whatever it keeps between episodes, `begin_episode` must
+/// reset.
 pub trait HeuristicPolicy: Send {
-    /// Called once at the start of every episode, after [`UavMecEnv::reset`].
+    /// Called once at the start of every episode, after [`UavMecEnv::reset`]: the place to plan
+    /// on the episode's map ([`UavMecEnv::map_context`]) and to reject a parameter that cannot
+    /// work on it ([`PluginError::InvalidParam`]).
     fn begin_episode(&mut self, env: &UavMecEnv) -> Result<(), PluginError>;
-    /// The control for the current slot.
+    /// The control for the current slot ([`UavMecEnv::slot`]), called once per slot. `rng` is
+    /// the episode's policy stream, the only source of randomness allowed.
     fn control(&mut self, env: &UavMecEnv, rng: &mut SimRng) -> DirectControl;
 }

@@ -4,6 +4,13 @@
 //! A plugin crate depends on this crate (plus `serde`, `typetag` and `inventory` for the derive
 //! and registration macros), implements one of the traits, and registers a description with
 //! [`register_plugin!`]. See the README's "Adding a plugin crate".
+//!
+//! Each plugin kind's contract (when it is called, what it may assume, what it must return, how
+//! it rejects a parameter, where its randomness comes from) is in its module's documentation:
+//! [`scheduler`], [`trajectory`], [`learner`]. The helpers the shipped plugins share are public
+//! there too: [`scheduler::sort_by_key_then_arrival`] (the ties of `fcfs`, `sjf`, `priority`),
+//! [`schedule_cost`], and for trajectories [`trajectory::Follower`] with [`trajectory::Curve`],
+//! [`trajectory::step_length`], [`trajectory::safe_move`] and [`trajectory::centre_inside`].
 
 pub mod env;
 pub mod error;

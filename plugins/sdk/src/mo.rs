@@ -179,7 +179,9 @@ impl VecEnv {
 }
 
 /// The UAV-MEC simulator as a [`MoEnv`]: observation of env-model.md, action (theta, d, alpha)
-/// in [-1, 1]^3, reward (-D_t / D_ref, -E_t / E_ref) minus penalties.
+/// in [-1, 1]^3, reward (-D_t / D_ref, -E_t / E_ref) minus penalties. [`MoEnv::step`] panics
+/// with the simulator's message when the scheduler returns an order that is not a permutation
+/// of its queue ([`StepError::BadOrder`](crate::env::StepError)).
 pub struct UavMecMoEnv {
     /// The simulator.
     pub env: UavMecEnv,
@@ -217,12 +219,11 @@ impl MoEnv for UavMecMoEnv {
                 self.env.observe(obs);
                 out.done
             }
-            Err(_) => {
-                // A broken scheduler: end the episode; the harness's evaluation reports it.
-                reward[0] = 0.0;
-                reward[1] = 0.0;
-                true
-            }
+            // A scheduler that broke its contract (or a step after the episode's end): `step`'s
+            // `bool` cannot carry the error, and ending the episode quietly would score the
+            // broken scheduler as a cheap one. The harness catches the panic and fails the cell
+            // with this message.
+            Err(e) => panic!("{e}"),
         }
     }
 }
@@ -321,6 +322,47 @@ impl MoEnv for Pendulum {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Index 0 for every task: no permutation of a queue of two or more.
+    #[derive(Debug, serde::Serialize, serde::Deserialize)]
+    struct RepeatsFirst;
+
+    #[typetag::serde(name = "mo-test-repeats-first")]
+    impl Scheduler for RepeatsFirst {
+        fn order(
+            &self,
+            q: &[crate::QueuedTask],
+            _b: f64,
+            _r: &mut crate::SimRng,
+            o: &mut Vec<usize>,
+        ) {
+            o.clear();
+            o.extend(std::iter::repeat_n(0, q.len()));
+        }
+    }
+
+    #[test]
+    #[should_panic(
+        expected = "scheduler `mo-test-repeats-first` returned an order that is not a permutation"
+    )]
+    fn a_bad_order_is_a_panic_not_a_quiet_end_of_episode() {
+        // Two GDs always covered, a task each every slot, all uploading (a3 = 1): a queue of
+        // two forms within the first slots.
+        let cfg = EnvConfig {
+            area_m: [50.0, 50.0],
+            gds: 2,
+            arrival_prob: 1.0,
+            slots: 40,
+            ..EnvConfig::default()
+        };
+        let mut env = UavMecMoEnv::new(&cfg, 1, Arc::new(RepeatsFirst));
+        let mut obs = vec![0f32; env.obs_dim()];
+        let mut r = [0f64; 2];
+        env.reset(1, &mut obs);
+        for _ in 0..40 {
+            env.step(&[0.0, -1.0, 1.0], &mut obs, &mut r);
+        }
+    }
 
     #[test]
     fn pendulum_step_by_hand() {

@@ -1,7 +1,7 @@
 //! `circle`: straight to the nearest point of a circle, then round it counter-clockwise.
 
-use crate::follow::{centre_inside, step_length, Curve, DiscNames, Follower};
 use mecbench_sdk::geometry::{pos, Position};
+use mecbench_sdk::trajectory::{centre_inside, step_length, Curve, DiscNames, Follower};
 use mecbench_sdk::{MapContext, PluginError, Trajectory, TrajectoryPlan};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -100,8 +100,7 @@ impl Trajectory for Circle {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::follow::testing::{fly, map};
-    use crate::follow::{dist, inside};
+    use crate::testing::{dist, fly, inside, map};
 
     #[test]
     fn approaches_then_stays_on_the_circle_at_constant_speed() {

@@ -15,9 +15,10 @@
 #![warn(missing_docs)]
 
 mod circle;
-mod follow;
 mod random_walk;
 mod spiral;
+#[cfg(test)]
+mod testing;
 mod tour;
 
 pub use circle::Circle;

@@ -1,7 +1,7 @@
 //! `random-walk`: a uniformly random heading every slot, never leaving the area.
 
-use crate::follow::{lands_inside, safe_move, step_length};
 use mecbench_sdk::geometry::{pos, Position};
+use mecbench_sdk::trajectory::{lands_inside, safe_move, step_length};
 use mecbench_sdk::{MapContext, Move, PluginError, SimRng, Trajectory, TrajectoryPlan};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -75,8 +75,7 @@ impl Trajectory for RandomWalk {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::follow::dist;
-    use crate::follow::testing::{fly, map};
+    use crate::testing::{dist, fly, map};
 
     #[test]
     fn stays_inside_for_ten_thousand_steps() {

@@ -1,7 +1,7 @@
 //! `spiral`: an Archimedean spiral out from its centre to a radius and back in, repeating.
 
-use crate::follow::{centre_inside, step_length, Curve, DiscNames, Follower};
 use mecbench_sdk::geometry::{pos, Position};
+use mecbench_sdk::trajectory::{centre_inside, step_length, Curve, DiscNames, Follower};
 use mecbench_sdk::{MapContext, PluginError, Trajectory, TrajectoryPlan};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -144,8 +144,7 @@ impl Trajectory for Spiral {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::follow::dist;
-    use crate::follow::testing::{fly, map};
+    use crate::testing::{dist, fly, map};
 
     /// Polar radius and unwrapped angle of the points of `path` after the first, relative to `c`.
     fn polar(path: &[Position], c: Position) -> Vec<(f64, f64)> {

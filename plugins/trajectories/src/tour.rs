@@ -1,9 +1,14 @@
 //! `tour`: a closed tour through every GD, built by nearest neighbour and improved by 2-opt.
 
-use crate::follow::{dist, step_length, Curve, Follower};
 use mecbench_sdk::geometry::{pos, Position};
+use mecbench_sdk::trajectory::{step_length, Curve, Follower};
 use mecbench_sdk::{MapContext, Move, PluginError, SimRng, Trajectory, TrajectoryPlan};
 use serde::{Deserialize, Serialize};
+
+/// Euclidean distance (m), with the argument order the tour has always been built with.
+fn dist(a: Position, b: Position) -> f64 {
+    mecbench_sdk::geometry::distance(&b, &a)
+}
 
 /// Flies a closed tour through every GD position: from the start straight to the GD nearest it,
 /// then round the tour again and again at `speed_mps`. The tour is built by nearest neighbour
@@ -205,7 +210,7 @@ impl Trajectory for Tour {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::follow::testing::{fly, map};
+    use crate::testing::{fly, map};
     use mecbench_sdk::SimRng;
     use rand::{Rng, SeedableRng};
 

@@ -378,7 +378,9 @@ impl UavMecEnv {
     /// d = v_max tau (a2 + 1) / 2, alpha = (a3 + 1) / 2 sets how many eligible GDs upload,
     /// oldest head task first (env-model.md, steps 2-3). With `action: velocity` the move is
     /// v_max tau (a1, a2), scaled onto the unit disc when longer; with `alpha: single-nearest`
-    /// the nearest eligible GD uploads alone (env-model.md section 4).
+    /// the nearest eligible GD uploads alone (env-model.md section 4). Fails with
+    /// [`StepError::BadOrder`] when the scheduler's order is not a permutation of the queue (in
+    /// this slot, or with `drain` in the drain after the last slot).
     pub fn step(&mut self, action: [f64; 3]) -> Result<SlotOutcome, StepError> {
         if self.is_done() {
             return Err(StepError::EpisodeOver);
@@ -431,7 +433,8 @@ impl UavMecEnv {
     }
 
     /// Runs one slot under direct control (env-model.md step 3, for heuristic policies): the
-    /// given move, and the given GD uploads alone if it is eligible.
+    /// given move, and the given GD uploads alone if it is eligible. Fails as
+    /// [`step`](Self::step) does on a scheduler's bad order.
     pub fn step_direct(&mut self, c: DirectControl) -> Result<SlotOutcome, StepError> {
         if self.is_done() {
             return Err(StepError::EpisodeOver);
@@ -544,7 +547,7 @@ impl UavMecEnv {
         }
         let done = self.is_done();
         if done {
-            self.finish();
+            self.finish()?;
         } else {
             self.arrivals();
         }
@@ -712,8 +715,9 @@ impl UavMecEnv {
         self.stats.completed_delay_sum_s += end_s - generated_s;
     }
 
-    /// After the last slot: count what is left, or with `drain` run the UAV queue empty.
-    fn finish(&mut self) {
+    /// After the last slot: count what is left, or with `drain` run the UAV queue empty, in
+    /// the scheduler's order (which must be a permutation of the queue, as in every slot).
+    fn finish(&mut self) -> Result<(), StepError> {
         let horizon = self.cfg.slots as f64 * self.cfg.slot_s;
         if self.cfg.drain {
             let cpu_j_per_s = self.cfg.kappa * self.cfg.cpu_hz.powi(3);
@@ -732,8 +736,9 @@ impl UavMecEnv {
                 self.scheduler
                     .order(&self.queue, t, &mut self.sched_rng, &mut self.order);
                 if !is_permutation(&self.order, self.queue.len()) {
-                    self.order.clear();
-                    self.order.extend(0..self.queue.len());
+                    return Err(StepError::BadOrder(
+                        self.scheduler.typetag_name().to_string(),
+                    ));
                 }
                 for &i in &self.order {
                     let task = self.queue[i];
@@ -751,6 +756,7 @@ impl UavMecEnv {
             }
         }
         self.stats.unfinished = self.outstanding;
+        Ok(())
     }
 }
 
@@ -832,6 +838,215 @@ mod tests {
 
     fn close(a: f64, b: f64, rel: f64) -> bool {
         (a - b).abs() <= rel * a.abs().max(b.abs()).max(1.0)
+    }
+
+    /// What the simulator handed the scheduler at one call, and the order it got back.
+    #[derive(Clone, Debug)]
+    struct Call {
+        queue: Vec<QueuedTask>,
+        cpu_free_s: f64,
+        order: Vec<usize>,
+    }
+
+    /// A uniformly random order (Fisher-Yates from the given rng) that records every call.
+    #[derive(Debug, Default, Serialize, Deserialize)]
+    struct Recorder {
+        #[serde(skip)]
+        calls: std::sync::Mutex<Vec<Call>>,
+    }
+
+    #[typetag::serde(name = "sdk-test-recorder")]
+    impl Scheduler for Recorder {
+        fn order(&self, q: &[QueuedTask], b: f64, r: &mut SimRng, o: &mut Vec<usize>) {
+            o.clear();
+            o.extend(0..q.len());
+            for i in (1..o.len()).rev() {
+                o.swap(i, r.random_range(0..=i));
+            }
+            self.calls.lock().expect("lock").push(Call {
+                queue: q.to_vec(),
+                cpu_free_s: b,
+                order: o.clone(),
+            });
+        }
+    }
+
+    /// Index 0 for every task: a permutation only of a queue of one task.
+    #[derive(Debug, Serialize, Deserialize)]
+    struct RepeatsFirst;
+
+    #[typetag::serde(name = "sdk-test-repeats-first")]
+    impl Scheduler for RepeatsFirst {
+        fn order(&self, q: &[QueuedTask], _b: f64, _r: &mut SimRng, o: &mut Vec<usize>) {
+            o.clear();
+            o.extend(std::iter::repeat_n(0, q.len()));
+        }
+    }
+
+    /// First come, first served in the slots; in the drain after the horizon `horizon_s` it
+    /// leaves out the last task.
+    #[derive(Debug, Serialize, Deserialize)]
+    struct BadInDrain {
+        horizon_s: f64,
+    }
+
+    #[typetag::serde(name = "sdk-test-bad-in-drain")]
+    impl Scheduler for BadInDrain {
+        fn order(&self, q: &[QueuedTask], b: f64, r: &mut SimRng, o: &mut Vec<usize>) {
+            TestFifo.order(q, b, r, o);
+            if b >= self.horizon_s {
+                o.pop();
+            }
+        }
+    }
+
+    #[test]
+    fn the_scheduler_contract_holds_slot_by_slot() {
+        // The scheduler module's contract, checked on every call of 40 episodes of a busy UAV
+        // (a small area, every GD always covered, a task per GD most slots, random orders):
+        // - at most one call per slot, with cpu_free_s in [t0, t1) of its slot;
+        // - the queue in upload order, every task already uploaded (arrival <= t1);
+        // - the CPU runs the order as `schedule_cost` says: each task starts at the later of the
+        //   previous end and its arrival (waiting for one not yet there), and the first task
+        //   that cannot start before t1 and all after it stay queued, to be ordered again at
+        //   the next call together with the new uploads; the next call's cpu_free_s is the
+        //   end of the last task started (or that slot's start).
+        let cfg = EnvConfig {
+            area_m: [60.0, 60.0],
+            gds: 4,
+            slots: 80,
+            arrival_prob: 0.9,
+            ..EnvConfig::default()
+        };
+        let tau = cfg.slot_s;
+        let (mut calls_total, mut waits, mut carried) = (0, 0, 0);
+        for seed in 0..40u64 {
+            let rec = Arc::new(Recorder::default());
+            let mut e = UavMecEnv::new(&cfg, seed, rec.clone());
+            let mut rng = SimRng::seed_from_u64(seed ^ 0xA5A5);
+            let n_calls = || rec.calls.lock().expect("lock").len();
+            // The slot of every call.
+            let mut slots = Vec::new();
+            e.reset(seed);
+            while !e.is_done() {
+                let (t, before) = (e.slot(), n_calls());
+                let a = [(); 3].map(|_| rng.random_range(-1.0..1.0));
+                e.step(a).expect("step");
+                assert!(n_calls() <= before + 1, "two calls in slot {t}");
+                slots.extend((n_calls() > before).then_some(t as f64));
+            }
+            let calls = rec.calls.lock().expect("lock").clone();
+            calls_total += calls.len();
+            for (k, c) in calls.iter().enumerate() {
+                let (t0, t1) = (slots[k] * tau, (slots[k] + 1.0) * tau);
+                assert!(c.cpu_free_s >= t0 && c.cpu_free_s < t1);
+                assert!(!c.queue.is_empty());
+                assert!(
+                    c.queue.windows(2).all(|w| w[0].seq < w[1].seq),
+                    "upload order"
+                );
+                assert!(c.queue.iter().all(|t| t.arrival_s <= t1));
+                // Run the order as the contract says.
+                let mut prev = c.cpu_free_s;
+                let mut left = Vec::new();
+                for (j, &i) in c.order.iter().enumerate() {
+                    let t = c.queue[i];
+                    let start = prev.max(t.arrival_s);
+                    if start >= t1 {
+                        left.extend(c.order[j..].iter().map(|&i| c.queue[i].seq));
+                        break;
+                    }
+                    waits += usize::from(t.arrival_s > prev);
+                    prev = start + t.work_s;
+                }
+                let Some(next) = calls.get(k + 1) else {
+                    continue;
+                };
+                // What was not started is queued again, and nothing that was started.
+                let seqs: Vec<u64> = next.queue.iter().map(|t| t.seq).collect();
+                left.sort_unstable();
+                assert_eq!(&seqs[..left.len()], &left[..], "seed {seed} call {k}");
+                assert!(seqs[left.len()..]
+                    .iter()
+                    .all(|&q| q > c.queue.last().expect("").seq));
+                carried += left.len();
+                assert_eq!(
+                    next.cpu_free_s,
+                    prev.max(slots[k + 1] * tau),
+                    "seed {seed} call {k}"
+                );
+            }
+        }
+        // The checks above were exercised, not vacuous.
+        assert!(
+            calls_total > 1000 && waits > 50 && carried > 200,
+            "{calls_total} {waits} {carried}"
+        );
+    }
+
+    #[test]
+    fn a_bad_order_stops_the_episode_with_an_error() {
+        // Two GDs always covered, a task each every slot, both uploading: a queue of two forms
+        // in the first slots, and [0, 0] is no permutation of it.
+        let cfg = EnvConfig {
+            area_m: [50.0, 50.0],
+            gds: 2,
+            arrival_prob: 1.0,
+            slots: 40,
+            ..EnvConfig::default()
+        };
+        let mut e = UavMecEnv::new(&cfg, 1, Arc::new(RepeatsFirst));
+        e.reset(1);
+        let err = loop {
+            match e.step([0.0, -1.0, 1.0]) {
+                Ok(out) => assert!(!out.done, "a queue of two never formed"),
+                Err(err) => break err,
+            }
+        };
+        assert_eq!(
+            err.to_string(),
+            "scheduler `sdk-test-repeats-first` returned an order that is not a permutation of \
+             its queue"
+        );
+    }
+
+    #[test]
+    fn a_bad_order_in_the_drain_is_an_error_too() {
+        // With `drain` the scheduler runs once more after the last slot, on what is left: two
+        // GDs always covered with a task each every slot, on a CPU ten times slower than the
+        // paper's (a task takes 0.33 to 3.3 s), so work piles up on the UAV. The scheduler is first come, first served until the horizon, then leaves a task
+        // out: every slot steps, and the last one reports the drain's bad order.
+        let cfg = EnvConfig {
+            area_m: [50.0, 50.0],
+            gds: 2,
+            arrival_prob: 1.0,
+            slots: 30,
+            cpu_hz: 3e8,
+            drain: true,
+            ..EnvConfig::default()
+        };
+        let horizon_s = 30.0;
+        let mut e = UavMecEnv::new(&cfg, 3, Arc::new(BadInDrain { horizon_s }));
+        e.reset(3);
+        for _ in 0..29 {
+            e.step([0.0, -1.0, 1.0])
+                .expect("first come, first served in the slots");
+        }
+        assert!(e.queued_tasks() > 0, "nothing left for the drain");
+        assert_eq!(
+            e.step([0.0, -1.0, 1.0]),
+            Err(StepError::BadOrder("sdk-test-bad-in-drain".into()))
+        );
+        // Without drain the same episode ends cleanly: the scheduler is not called after T.
+        let cfg = EnvConfig {
+            drain: false,
+            ..cfg
+        };
+        let mut e = UavMecEnv::new(&cfg, 3, Arc::new(BadInDrain { horizon_s }));
+        e.reset(3);
+        while !e.is_done() {
+            e.step([0.0, -1.0, 1.0]).expect("step");
+        }
     }
 
     #[test]
