@@ -44,12 +44,17 @@ methods:
   - {name: panics, learner: {kind: greedy}, scheduler: {kind: test-panicky}}
   - {name: broken, learner: {kind: greedy}, scheduler: {kind: test-broken}}
   - {name: fine, learner: {kind: greedy}, scheduler: {kind: fcfs}}
+  - name: broken-td3
+    learner: {kind: td3, learning_starts: 10, steps_per_iter: 20, batch_size: 8, hidden: [8]}
+    scheduler: {kind: test-broken}
+    weight: [0.5, 0.5]
+    iterations: 1
 ";
     let tmp = tempfile::tempdir().expect("tempdir");
     // The run itself completes.
     let out = run_suite(yaml, &tmp.path().join("o"), 2);
-    assert_eq!(out.records.len(), 6);
-    assert_eq!(out.failed, 2 + 2);
+    assert_eq!(out.records.len(), 8);
+    assert_eq!(out.failed, 2 + 2 + 2);
     let by = |m: &str| {
         out.records
             .iter()
@@ -71,6 +76,17 @@ methods:
             r.error
                 .as_deref()
                 .is_some_and(|e| e.contains("not a permutation")),
+            "{:?}",
+            r.error
+        );
+    }
+    // Under a learner too: the episode does not end quietly (which would score the broken
+    // scheduler as a cheap one); the cell fails with the simulator's message.
+    for r in by("broken-td3") {
+        assert_eq!(r.status, CellStatus::Failed);
+        assert!(
+            r.error.as_deref().is_some_and(|e| e
+                .contains("scheduler `test-broken` returned an order that is not a permutation")),
             "{:?}",
             r.error
         );

@@ -31,7 +31,7 @@
 //! - **What it must return.** A permutation of `0..queue.len()` in `order` (the buffer holds
 //!   the previous call's order: clear it first). Anything else (a missing, repeated or
 //!   out-of-range index) stops the episode with [`StepError::BadOrder`](crate::env::StepError),
-//!   `scheduler `<tag>` returned an order that is not a permutation of its queue`, in every
+//!   ``scheduler `<tag>` returned an order that is not a permutation of its queue``, in every
 //!   slot and in the drain alike; the harness records it as that cell's error and fails the
 //!   cell (exit 1), while the other cells run on.
 //! - **Rejecting a parameter.** A scheduler has no build step and never sees the map, so its

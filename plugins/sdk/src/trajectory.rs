@@ -31,8 +31,8 @@
 //!   the area, a speed above v_max) is a [`PluginError::InvalidParam`] from `plan`. The harness
 //!   plans every greedy method once on a sample episode (map seed 0, episode seed 0) while it
 //!   reads the suite, so the user sees that error before anything runs, as bad input (exit 2):
-//!   `suite.yaml:4:11: key `methods[0].learner`: circle: invalid parameter `radius_m`: a circle
-//!   of radius 600 m around [500, 500] leaves the 1000 m x 1000 m area`. On another seed's map
+//!   ``suite.yaml:4:11: key `methods[0].learner`: circle: invalid parameter `radius_m`: a
+//!   circle of radius 600 m around [500, 500] leaves the 1000 m x 1000 m area``. On another seed's map
 //!   the same error fails that cell only, with the message in its record (exit 1).
 //! - **Determinism.** `plan` gets no RNG: the plan is a function of the configuration and the
 //!   map. Every random draw of `next_move` comes from its `rng` argument (the episode's policy
