@@ -977,6 +977,7 @@ mod tests {
                 );
             }
         }
+        eprintln!("scheduler contract: {calls_total} calls, {waits} waits, {carried} carried over");
         // The checks above were exercised, not vacuous.
         assert!(
             calls_total > 1000 && waits > 50 && carried > 200,
