@@ -4,25 +4,35 @@
 mod common;
 
 use common::run_suite;
-use mecbench::sdk::registry::{check_registry, plugins_of, PluginKind};
+use mecbench::sdk::registry::{check_registry, plugins, PluginKind};
+
+/// Every plugin the harness links, as (kind, tag): schedulers, trajectories, learners, each by
+/// tag. `bench new` adds its plugin's line here.
+const EXPECTED: &[(PluginKind, &str)] = &[
+    (PluginKind::Scheduler, "fcfs"),
+    (PluginKind::Scheduler, "priority"),
+    (PluginKind::Scheduler, "random"),
+    (PluginKind::Scheduler, "sa"),
+    (PluginKind::Scheduler, "sjf"),
+    (PluginKind::Trajectory, "circle"),
+    (PluginKind::Trajectory, "random-walk"),
+    (PluginKind::Trajectory, "spiral"),
+    (PluginKind::Trajectory, "tour"),
+    (PluginKind::Learner, "greedy"),
+    (PluginKind::Learner, "ppo"),
+    (PluginKind::Learner, "sac"),
+    (PluginKind::Learner, "td3"),
+    (PluginKind::Learner, "tdl"),
+];
 
 #[test]
 fn every_expected_plugin_is_registered() {
     // Linking the harness links every plugin crate (src/plugins.rs).
     mecbench::plugins::linked();
-    let names = |k| plugins_of(k).iter().map(|p| p.name).collect::<Vec<_>>();
-    assert_eq!(
-        names(PluginKind::Learner),
-        ["greedy", "ppo", "sac", "td3", "tdl"]
-    );
-    assert_eq!(
-        names(PluginKind::Scheduler),
-        ["fcfs", "priority", "random", "sa", "sjf"]
-    );
-    assert_eq!(
-        names(PluginKind::Trajectory),
-        ["circle", "random-walk", "spiral", "tour"]
-    );
+    let registered: Vec<(PluginKind, &str)> = plugins().iter().map(|p| (p.kind, p.name)).collect();
+    let mut expected = EXPECTED.to_vec();
+    expected.sort();
+    assert_eq!(registered, expected);
 }
 
 #[test]

@@ -1,35 +1,204 @@
-//! `bench list`: every registered plugin by kind, with its parameters and defaults.
+//! `bench list [KIND] [TAG]`: the registered plugins.
+//!
+//! Without KIND, a summary: every plugin's tag and one line, schedulers and trajectories first
+//! (they are short), learners last. With KIND, every plugin of that kind with its defaults;
+//! with KIND and TAG, that one plugin. Defaults are printed as the YAML a suite holds, so that
+//! the block under a plugin can be pasted into a suite as it stands: top-level parameters one a
+//! line, each followed by its documentation as a comment, nested maps and lists in flow style
+//! (`trajectory: {kind: tour, speed_mps: 10.0}`, `hidden: [64, 64]`).
 
+use super::BadInput;
 use crate::exit;
-use mecbench_sdk::registry::{default_params, plugins_of, PluginKind};
+use mecbench_sdk::registry::{plugins_of, PluginInfo, PluginKind};
+use serde_yaml::Value;
 
-/// The listing.
-pub fn list() -> String {
-    let mut out = String::new();
-    for kind in PluginKind::ALL {
-        out.push_str(&format!("{}:\n", kind.plural()));
-        for p in plugins_of(kind) {
-            out.push_str(&format!("  {:<14} {}\n", p.name, p.summary));
-            let defaults = default_params(p);
-            for (name, value) in &defaults {
-                let doc = p
-                    .params
-                    .iter()
-                    .find(|d| d.name == name)
-                    .map_or("", |d| d.doc);
-                out.push_str(&format!(
-                    "      {:<28} {doc}\n",
-                    format!("{name} = {value}")
-                ));
+/// The kinds in the order `bench list` prints them: the short lists first.
+pub const ORDER: [PluginKind; 3] = [
+    PluginKind::Scheduler,
+    PluginKind::Trajectory,
+    PluginKind::Learner,
+];
+
+/// Where a pasted plugin of `kind` goes in a suite.
+fn placement(kind: PluginKind) -> &'static str {
+    match kind {
+        PluginKind::Scheduler => "a method's `scheduler:`",
+        PluginKind::Trajectory => "the `trajectory:` of a `greedy` learner",
+        PluginKind::Learner => "a method's `learner:`",
+    }
+}
+
+/// Parses a KIND argument: `scheduler`, `trajectory` or `learner`, or its plural.
+pub fn parse_kind(text: &str) -> Result<PluginKind, BadInput> {
+    ORDER
+        .into_iter()
+        .find(|k| text == k.key() || text == k.plural())
+        .ok_or_else(|| {
+            let mut msg = format!(
+                "unknown plugin kind `{text}`: expected one of scheduler, trajectory, learner \
+                 (or schedulers, trajectories, learners)"
+            );
+            // `bench list sa`: the tag of some kind, given without its kind.
+            if let Some(k) = ORDER
+                .into_iter()
+                .find(|&k| plugins_of(k).iter().any(|p| p.name == text))
+            {
+                msg.push_str(&format!("; `{text}` is a {k}: `bench list {k} {text}`"));
             }
+            BadInput(msg)
+        })
+}
+
+/// A YAML scalar in flow style: what `serde_yaml` writes, double-quoted (JSON style, which YAML
+/// reads) when it would hold a character that flow collections give a meaning to.
+fn flow_scalar(v: &Value) -> String {
+    let plain = serde_yaml::to_string(v)
+        .map(|s| s.trim_end().to_string())
+        .unwrap_or_else(|_| "null".into());
+    match v {
+        Value::String(s) if plain.contains([',', '[', ']', '{', '}', '#', '\n']) => {
+            serde_json::to_string(s).unwrap_or(plain)
         }
-        out.push('\n');
+        _ => plain,
+    }
+}
+
+/// A YAML value on one line: maps as `{k: v, ...}`, lists as `[a, b]`.
+pub fn flow(v: &Value) -> String {
+    match v {
+        Value::Sequence(items) => {
+            let items: Vec<String> = items.iter().map(flow).collect();
+            format!("[{}]", items.join(", "))
+        }
+        Value::Mapping(m) => {
+            let items: Vec<String> = m
+                .iter()
+                .map(|(k, v)| format!("{}: {}", flow_scalar(k), flow(v)))
+                .collect();
+            format!("{{{}}}", items.join(", "))
+        }
+        Value::Tagged(t) => flow(&t.value),
+        other => flow_scalar(other),
+    }
+}
+
+/// A plugin's defaults as a YAML block under its suite key (`scheduler:`), `kind` first, each
+/// parameter with its documentation as a trailing comment.
+pub fn defaults_yaml(p: &PluginInfo) -> String {
+    let mut out = format!("{}:\n  kind: {}\n", p.kind.key(), p.name);
+    let params: Vec<(String, String)> = match (p.defaults)() {
+        Value::Mapping(m) => m
+            .iter()
+            .filter(|(k, _)| k.as_str() != Some("kind"))
+            .map(|(k, v)| (flow_scalar(k), flow(v)))
+            .collect(),
+        _ => Vec::new(),
+    };
+    let width = params
+        .iter()
+        .map(|(k, v)| k.len() + v.len() + 4)
+        .max()
+        .unwrap_or(0);
+    for (k, v) in &params {
+        let line = format!("  {k}: {v}");
+        match p.params.iter().find(|d| d.name == k) {
+            Some(d) => out.push_str(&format!("{line:<width$} # {}\n", d.doc)),
+            None => out.push_str(&format!("{line}\n")),
+        }
     }
     out
 }
 
-/// `bench list`.
-pub fn cmd() -> anyhow::Result<i32> {
-    print!("{}", list());
+/// The summary: every plugin by kind, one line each.
+pub fn summary() -> String {
+    let mut out = String::new();
+    for kind in ORDER {
+        out.push_str(&format!("{}:\n", kind.plural()));
+        for p in plugins_of(kind) {
+            out.push_str(&format!("  {:<14} {}\n", p.name, p.summary));
+        }
+        out.push('\n');
+    }
+    out.push_str(
+        "`bench list KIND` prints every plugin of a kind with its defaults, as YAML to paste \
+         into a suite; `bench list KIND TAG` one plugin.\n",
+    );
+    out
+}
+
+/// One plugin: its tag and summary as a comment, then its defaults.
+fn plugin(p: &PluginInfo) -> String {
+    format!("# {}: {}\n{}", p.name, p.summary, defaults_yaml(p))
+}
+
+/// The listing for `bench list [KIND] [TAG]`.
+pub fn list(kind: Option<&str>, tag: Option<&str>) -> Result<String, BadInput> {
+    let Some(kind) = kind else {
+        return Ok(summary());
+    };
+    let kind = parse_kind(kind)?;
+    let all = plugins_of(kind);
+    if let Some(tag) = tag {
+        return all
+            .iter()
+            .find(|p| p.name == tag)
+            .map(|p| plugin(p))
+            .ok_or_else(|| {
+                let names: Vec<&str> = all.iter().map(|p| p.name).collect();
+                BadInput(format!(
+                    "no {kind} `{tag}`: the {} are {}",
+                    kind.plural(),
+                    names.join(", ")
+                ))
+            });
+    }
+    let mut out = format!(
+        "# {} ({}): paste one under {}\n",
+        kind.plural(),
+        all.len(),
+        placement(kind)
+    );
+    for p in all {
+        out.push('\n');
+        out.push_str(&plugin(p));
+    }
+    Ok(out)
+}
+
+/// `bench list [KIND] [TAG]`.
+pub fn cmd(kind: Option<&str>, tag: Option<&str>) -> anyhow::Result<i32> {
+    print!("{}", list(kind, tag)?);
     Ok(exit::OK)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn yaml(text: &str) -> Value {
+        serde_yaml::from_str(text).expect("yaml")
+    }
+
+    #[test]
+    fn flow_style_reads_back_as_the_same_value() {
+        let v = yaml("a: 1\nb: [64, 64]\nc: {kind: tour, speed_mps: 10.0}\nd: 'x, y'\ne: null\n");
+        assert_eq!(
+            flow(&v),
+            "{a: 1, b: [64, 64], c: {kind: tour, speed_mps: 10.0}, d: \"x, y\", e: null}"
+        );
+        assert_eq!(yaml(&flow(&v)), v);
+    }
+
+    #[test]
+    fn kinds_singular_plural_and_a_tag_in_their_place() {
+        assert_eq!(parse_kind("schedulers").ok(), Some(PluginKind::Scheduler));
+        assert_eq!(parse_kind("learner").ok(), Some(PluginKind::Learner));
+        crate::plugins::linked();
+        let e = parse_kind("sa").expect_err("not a kind").0;
+        assert!(e.starts_with("unknown plugin kind `sa`"), "{e}");
+        assert!(
+            e.ends_with("`sa` is a scheduler: `bench list scheduler sa`"),
+            "{e}"
+        );
+    }
 }

@@ -13,6 +13,7 @@ pub mod env;
 pub mod front;
 pub mod list;
 pub mod merge;
+pub mod new;
 pub mod plan;
 pub mod report;
 pub mod run;
@@ -34,8 +35,17 @@ pub struct Cli {
 /// The subcommands of `bench`.
 #[derive(Subcommand)]
 pub enum Command {
-    /// List every registered plugin by kind, with its parameters and defaults.
-    List,
+    /// List the registered plugins: a summary of every kind, or with KIND every plugin of that
+    /// kind with its defaults as YAML to paste into a suite (TAG: only that plugin).
+    List {
+        /// scheduler, trajectory or learner (or schedulers, trajectories, learners).
+        kind: Option<String>,
+        /// One plugin's tag (e.g. sa).
+        tag: Option<String>,
+    },
+    /// Write a new plugin crate plugins/NAME (a working skeleton, a unit test and a suite) and
+    /// link it into the harness: the workspace, src/plugins.rs and tests/registry.rs.
+    New(new::Args),
     /// Parse and check a suite without running it.
     Validate {
         /// The suite file.
@@ -172,7 +182,8 @@ where
 /// Runs the subcommand of `cli`; its exit code.
 pub fn dispatch(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
-        Command::List => list::cmd(),
+        Command::List { kind, tag } => list::cmd(kind.as_deref(), tag.as_deref()),
+        Command::New(args) => new::cmd(&args),
         Command::Validate { suite } => validate::cmd(&suite),
         Command::Env { suite } => env::cmd(&suite),
         Command::Run(args) => run::cmd(args),

@@ -1,10 +1,13 @@
-//! Expanding a suite into its cells (method x seed, in matrix order, each with the hash of
-//! what determines its result), the context a cell's learner is built with, and shards.
+//! Expanding a suite: its grid into named methods ([`grid_methods`]), its methods into cells
+//! (method x seed, in matrix order, each with the hash of what determines its result), the
+//! context a cell's learner is built with, and shards.
 
-use super::{Device, MethodSpec, Suite};
+use super::{Device, GridSpec, MethodSpec, Suite};
 use mecbench_sdk::env::EnvKind;
-use mecbench_sdk::{derive_seed, BuildContext, EnvConfig};
+use mecbench_sdk::{derive_seed, BuildContext, EnvConfig, Learner, Scheduler};
 use serde::{Deserialize, Serialize};
+use serde_yaml::Value;
+use std::collections::HashMap;
 use std::fmt;
 use thiserror::Error;
 
@@ -37,6 +40,231 @@ fn fnv1a(bytes: &[u8]) -> u64 {
         h = h.wrapping_mul(0x0000_0100_0000_01B3);
     }
     h
+}
+
+/// The methods of a grid: every learner x scheduler (learners outer), each named by the grid's
+/// template (see [`GridSpec::name`]). The error says what is wrong with the template, or which
+/// two members get the same name and a placeholder that would tell them apart.
+pub fn grid_methods(grid: &GridSpec) -> Result<Vec<MethodSpec>, String> {
+    let mut methods = Vec::new();
+    let mut seen: HashMap<String, (usize, usize)> = HashMap::new();
+    for (i, l) in grid.learner.iter().enumerate() {
+        for (j, s) in grid.scheduler.iter().enumerate() {
+            let name = grid_name(&grid.name, l.as_ref(), s.as_ref(), i, j)?;
+            super::names::check_method_name(&name)?;
+            if let Some(&(i0, j0)) = seen.get(&name) {
+                return Err(duplicate_name(grid, &name, (i0, j0), (i, j)));
+            }
+            seen.insert(name.clone(), (i, j));
+            methods.push(MethodSpec {
+                name,
+                learner: l.clone(),
+                scheduler: s.clone(),
+                weight: grid.weight.clone(),
+                env: None,
+                iterations: None,
+            });
+        }
+    }
+    Ok(methods)
+}
+
+/// The error for two grid members `a` and `b` (learner, scheduler indices) named alike.
+fn duplicate_name(grid: &GridSpec, name: &str, a: (usize, usize), b: (usize, usize)) -> String {
+    let hint = if a.0 != b.0 {
+        difference(
+            &to_value(grid.learner[a.0].as_ref()),
+            &to_value(grid.learner[b.0].as_ref()),
+        )
+        .map(|p| format!("{{learner.{p}}}"))
+    } else {
+        difference(
+            &to_value(grid.scheduler[a.1].as_ref()),
+            &to_value(grid.scheduler[b.1].as_ref()),
+        )
+        .map(|p| format!("{{scheduler.{p}}}"))
+    };
+    let hint = hint.map_or_else(
+        || "they are the same plugins: list each only once".to_string(),
+        |h| format!("put a placeholder in the template that tells them apart, here `{h}`"),
+    );
+    format!(
+        "grid members learner[{}] x scheduler[{}] and learner[{}] x scheduler[{}] are both named \
+         `{name}` (a method name must be unique): {hint}",
+        a.0, a.1, b.0, b.1
+    )
+}
+
+/// The first dotted path at which two serialised plugins differ (`trajectory.speed_mps`).
+fn difference(a: &Value, b: &Value) -> Option<String> {
+    match (a, b) {
+        (Value::Mapping(x), Value::Mapping(y)) => {
+            for (k, va) in x {
+                let key = k.as_str().unwrap_or("?");
+                match y.get(k) {
+                    Some(vb) if vb == va => {}
+                    Some(vb) => {
+                        return Some(match difference(va, vb) {
+                            Some(rest) if !rest.is_empty() => format!("{key}.{rest}"),
+                            _ => key.to_string(),
+                        })
+                    }
+                    None => return Some(key.to_string()),
+                }
+            }
+            y.iter()
+                .find(|(k, _)| !x.contains_key(*k))
+                .map(|(k, _)| k.as_str().unwrap_or("?").to_string())
+        }
+        _ if a == b => None,
+        _ => Some(String::new()),
+    }
+}
+
+fn to_value<T: Serialize + ?Sized>(plugin: &T) -> Value {
+    serde_yaml::to_value(plugin).unwrap_or(Value::Null)
+}
+
+/// What the placeholder error lists as the valid forms.
+const PLACEHOLDERS: &str = "{learner}, {scheduler} (their labels), or {learner.PATH}, \
+                            {scheduler.PATH} (PATH a dotted path into the plugin's parameters, \
+                            defaults included, e.g. {scheduler.cooling}, \
+                            {learner.trajectory.speed_mps})";
+
+/// The name `template` gives the grid member learner `l` (grid.learner[`i`]) x scheduler `s`
+/// (grid.scheduler[`j`]): see [`GridSpec::name`].
+pub fn grid_name(
+    template: &str,
+    l: &dyn Learner,
+    s: &dyn Scheduler,
+    i: usize,
+    j: usize,
+) -> Result<String, String> {
+    let mut out = String::new();
+    let mut rest = template;
+    let mut column = 1;
+    while let Some(open) = rest.find('{') {
+        out.push_str(&rest[..open]);
+        column += rest[..open].chars().count();
+        let after = &rest[open + 1..];
+        let close = after.find('}').ok_or_else(|| {
+            format!("the `{{` at column {column} of the template has no closing `}}`")
+        })?;
+        let placeholder = &after[..close];
+        let (root, path) = match placeholder.split_once('.') {
+            Some((r, p)) => (r, Some(p)),
+            None => (placeholder, None),
+        };
+        let value = match (root, path) {
+            ("learner", None) => Ok(l.label()),
+            ("scheduler", None) => Ok(s.typetag_name().to_string()),
+            ("learner", Some(p)) => parameter(
+                &to_value(l),
+                p,
+                &format!("learner `{}` (grid.learner[{i}])", l.typetag_name()),
+            ),
+            ("scheduler", Some(p)) => parameter(
+                &to_value(s),
+                p,
+                &format!("scheduler `{}` (grid.scheduler[{j}])", s.typetag_name()),
+            ),
+            _ => {
+                return Err(format!(
+                    "unknown placeholder `{{{placeholder}}}` at column {column} of the template: \
+                     use {PLACEHOLDERS}"
+                ))
+            }
+        }
+        .map_err(|e| format!("`{{{placeholder}}}` at column {column} of the template: {e}"))?;
+        out.push_str(&value);
+        column += placeholder.chars().count() + 2;
+        rest = &after[close + 1..];
+    }
+    out.push_str(rest);
+    Ok(out)
+}
+
+/// The value at the dotted `path` of a serialised plugin (`what` names it in errors), as text:
+/// a scalar as YAML writes it, a list of scalars joined by `,`, a map with a `kind` (a nested
+/// plugin) as its kind. The inner error lists the parameters where the path went wrong.
+fn parameter(config: &Value, path: &str, what: &str) -> Result<String, String> {
+    let mut v = config;
+    let mut walked = String::new();
+    for seg in path.split('.') {
+        let here = if walked.is_empty() {
+            what.to_string()
+        } else {
+            format!("`{walked}` of {what}")
+        };
+        let next = match v {
+            Value::Mapping(m) => m.get(seg).ok_or_else(|| {
+                let keys: Vec<&str> = m.keys().filter_map(Value::as_str).collect();
+                format!(
+                    "{here} has no parameter `{seg}`; its parameters are {}",
+                    if keys.is_empty() {
+                        "none".to_string()
+                    } else {
+                        keys.join(", ")
+                    }
+                )
+            }),
+            Value::Sequence(items) => seg
+                .parse::<usize>()
+                .ok()
+                .and_then(|k| items.get(k))
+                .ok_or_else(|| {
+                    format!(
+                        "{here} is a list of {} items: `{seg}` is not an index from 0",
+                        items.len()
+                    )
+                }),
+            _ => Err(format!(
+                "{here} is a single value ({}): it has no parameter `{seg}`",
+                scalar(v).unwrap_or_default()
+            )),
+        };
+        v = next?;
+        if !walked.is_empty() {
+            walked.push('.');
+        }
+        walked.push_str(seg);
+    }
+    render(v).ok_or_else(|| {
+        let keys: Vec<&str> = match v {
+            Value::Mapping(m) => m.keys().filter_map(Value::as_str).collect(),
+            _ => Vec::new(),
+        };
+        format!(
+            "`{path}` of {what} is a map, not a value: name one of its parameters ({})",
+            keys.join(", ")
+        )
+    })
+}
+
+/// A scalar as text: a string as it is, a number or bool as YAML writes it, `null`.
+fn scalar(v: &Value) -> Option<String> {
+    match v {
+        Value::String(s) => Some(s.clone()),
+        Value::Number(n) => Some(n.to_string()),
+        Value::Bool(b) => Some(b.to_string()),
+        Value::Null => Some("null".into()),
+        Value::Tagged(t) => scalar(&t.value),
+        Value::Sequence(_) | Value::Mapping(_) => None,
+    }
+}
+
+/// A value for a method name: a scalar, a list of scalars joined by `,`, or a nested plugin's
+/// kind.
+fn render(v: &Value) -> Option<String> {
+    match v {
+        Value::Sequence(items) => items
+            .iter()
+            .map(scalar)
+            .collect::<Option<Vec<_>>>()
+            .map(|s| s.join(",")),
+        Value::Mapping(m) => m.get("kind").and_then(scalar),
+        other => scalar(other),
+    }
 }
 
 /// The cells of a suite, in matrix order.

@@ -211,11 +211,27 @@ fn weight_opt<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<Vec<f64>>
     Ok(Some(w))
 }
 
-/// A cartesian product of learners and schedulers, named from a template.
+/// A cartesian product of learners and schedulers, named from a template: every learner x
+/// every scheduler, learners outer, expanded by [`expand::grid_methods`].
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GridSpec {
-    /// Name template; `{learner}` and `{scheduler}` are replaced by the plugins' labels.
+    /// Name template. Placeholders:
+    ///
+    /// - `{learner}`: the learner's label, its tag by default (`greedy` adds its trajectory:
+    ///   `greedy-circle`); `{scheduler}`: the scheduler's tag;
+    /// - `{learner.PATH}`, `{scheduler.PATH}`: a parameter of the plugin, PATH a dotted path
+    ///   into its configuration as serialised, defaults included: `{scheduler.cooling}`,
+    ///   `{learner.learning_rate}`, `{learner.trajectory.speed_mps}`, `{learner.hidden.0}`
+    ///   (a list item, from 0). A number or bool reads as YAML writes it (`0.95`, `10.0`), a
+    ///   list of scalars joined by `,`, a nested plugin (`{learner.trajectory}`) as its kind.
+    ///
+    /// An unknown placeholder or path is an error at `grid.name` that lists the plugin's
+    /// parameters there. Every member's name must be unique: two members that differ only in
+    /// something the template leaves out (two `sa` settings under `{learner}-{scheduler}`)
+    /// are an error, which names the two and the placeholder that would tell them apart (here
+    /// `{scheduler.cooling}`, when the cooling is what differs). Put that parameter in the
+    /// template, or write such methods under `methods:` with their own names.
     pub name: String,
     /// The learners.
     pub learner: Vec<Arc<dyn Learner>>,
@@ -391,23 +407,8 @@ fn parse_checked(text: &str, file: &Path) -> Result<LoadedSuite, SuiteError> {
                 "needs at least one learner and one scheduler".into(),
             ));
         }
-        for l in &grid.learner {
-            for s in &grid.scheduler {
-                let name = grid
-                    .name
-                    .replace("{learner}", &l.label())
-                    .replace("{scheduler}", s.typetag_name());
-                names::check_method_name(&name).map_err(|msg| invalid("grid.name", msg))?;
-                suite.methods.push(MethodSpec {
-                    name,
-                    learner: l.clone(),
-                    scheduler: s.clone(),
-                    weight: grid.weight.clone(),
-                    env: None,
-                    iterations: None,
-                });
-            }
-        }
+        let methods = expand::grid_methods(&grid).map_err(|msg| invalid("grid.name", msg))?;
+        suite.methods.extend(methods);
     }
     if suite.methods.is_empty() {
         return Err(invalid(
@@ -435,7 +436,7 @@ fn parse_checked(text: &str, file: &Path) -> Result<LoadedSuite, SuiteError> {
                 file: file.to_path_buf(),
                 location: locate_nth_value(text, &m.name, 2),
                 key: format!("methods[{i}].name"),
-                message: format!("method name `{}` is used twice (a grid template may need `{{learner}}` or `{{scheduler}}`)", m.name),
+                message: format!("method name `{}` is used twice (a grid's template may need a placeholder such as `{{learner}}`, `{{scheduler}}` or `{{scheduler.cooling}}`)", m.name),
             });
         }
     }

@@ -1,0 +1,996 @@
+//! `bench new KIND NAME`: scaffolds a plugin crate `plugins/NAME` (crate `mecbench-NAME`, tag
+//! `NAME`) with a working, documented skeleton, a unit test and a suite, and links it into the
+//! harness: `[workspace.dependencies]` and `[dependencies]` of the root `Cargo.toml` (and
+//! `members`, unless its glob already covers `plugins/NAME`), a `use` line in `src/plugins.rs`,
+//! and a line in the expected-plugin list of `tests/registry.rs`.
+//!
+//! Every file is computed first and checked (the name, that the crate and tag are new, that the
+//! files to edit have the expected anchors); only then is anything written, and a write that
+//! fails undoes those before it. The edits are textual: one inserted line each, the rest of the
+//! file as it was.
+
+use super::list::parse_kind;
+use super::BadInput;
+use crate::exit;
+use mecbench_sdk::registry::{plugins_of, PluginKind};
+use std::path::{Path, PathBuf};
+
+/// `bench new`'s arguments.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// scheduler, trajectory or learner.
+    pub kind: String,
+    /// The plugin's tag and folder: plugins/NAME, crate mecbench-NAME. Lowercase letters and
+    /// digits, words joined by single hyphens, starting with a letter (e.g. lst, my-order).
+    pub name: String,
+    /// The repository root: the folder of the workspace's Cargo.toml.
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    pub dir: PathBuf,
+}
+
+/// One file the scaffold writes: its path under the root and its whole new content.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FileWrite {
+    /// The path, relative to the repository root.
+    pub path: PathBuf,
+    /// The new content.
+    pub content: String,
+    /// True for a file the scaffold creates, false for one it edits.
+    pub created: bool,
+}
+
+/// What `bench new` will do: every file to write, and notes for the user.
+#[derive(Clone, Debug)]
+pub struct Scaffold {
+    /// The plugin's kind.
+    pub kind: PluginKind,
+    /// Its tag (and folder name).
+    pub name: String,
+    /// The files, in the order they are written.
+    pub files: Vec<FileWrite>,
+    /// Things left to the user (an anchor that was not found in an optional file).
+    pub notes: Vec<String>,
+}
+
+/// The longest NAME accepted.
+pub const MAX_NAME_LEN: usize = 40;
+
+/// Checks NAME: lowercase ASCII letters and digits in words joined by single hyphens, starting
+/// with a letter, at most [`MAX_NAME_LEN`] characters. Such a name is a valid crate name
+/// (`mecbench-NAME`), crate identifier (`mecbench_NAME`), folder name and plugin tag.
+pub fn check_name(name: &str) -> Result<(), String> {
+    let bad = |why: &str| {
+        Err(format!(
+            "`{}` is not a valid plugin name: {why} (e.g. lst, my-order)",
+            name.escape_default()
+        ))
+    };
+    if name.is_empty() {
+        return bad("it is empty");
+    }
+    if name.len() > MAX_NAME_LEN {
+        return bad(&format!("it is longer than {MAX_NAME_LEN} characters"));
+    }
+    if !name.starts_with(|c: char| c.is_ascii_lowercase()) {
+        return bad("it must start with a lowercase letter");
+    }
+    if let Some(c) = name
+        .chars()
+        .find(|&c| !(c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-'))
+    {
+        return bad(&format!(
+            "`{}` is not a lowercase letter, digit or `-`",
+            c.escape_default()
+        ));
+    }
+    if name.ends_with('-') || name.contains("--") {
+        return bad("hyphens must join words (no trailing or double `-`)");
+    }
+    Ok(())
+}
+
+/// `my-order` -> `MyOrder`: the config struct's name.
+fn type_name(name: &str) -> String {
+    name.split('-')
+        .map(|w| {
+            let mut c = w.chars();
+            c.next()
+                .map(|f| f.to_ascii_uppercase().to_string() + c.as_str())
+                .unwrap_or_default()
+        })
+        .collect()
+}
+
+/// The trait's name in the sdk and in `register_plugin!`.
+fn trait_name(kind: PluginKind) -> &'static str {
+    match kind {
+        PluginKind::Scheduler => "Scheduler",
+        PluginKind::Trajectory => "Trajectory",
+        PluginKind::Learner => "Learner",
+    }
+}
+
+/// The sections of a TOML file: `(header, first line, end line)` with lines as indices, the
+/// header `""` for the lines before the first one.
+fn toml_sections(lines: &[&str]) -> Vec<(String, usize, usize)> {
+    let mut out = vec![(String::new(), 0, lines.len())];
+    for (i, l) in lines.iter().enumerate() {
+        let t = l.trim();
+        if t.starts_with('[') {
+            if let Some(last) = out.last_mut() {
+                last.2 = i;
+            }
+            out.push((t.to_string(), i + 1, lines.len()));
+        }
+    }
+    out
+}
+
+/// Joins lines back with the file's trailing newline.
+fn join(lines: &[String], trailing_newline: bool) -> String {
+    let mut s = lines.join("\n");
+    if trailing_newline {
+        s.push('\n');
+    }
+    s
+}
+
+/// Inserts `line` into the run of lines of `lines[from..to]` that `is_entry` accepts, at its
+/// sorted place by `key` (after the last entry that sorts before it), or after the last entry
+/// when the run is unsorted. Returns false when the range holds no entry.
+fn insert_sorted(
+    lines: &mut Vec<String>,
+    from: usize,
+    to: usize,
+    line: String,
+    is_entry: impl Fn(&str) -> bool,
+    key: impl Fn(&str) -> String,
+) -> bool {
+    let entries: Vec<usize> = (from..to).filter(|&i| is_entry(&lines[i])).collect();
+    let Some(&last) = entries.last() else {
+        return false;
+    };
+    let new_key = key(&line);
+    let at = entries
+        .iter()
+        .find(|&&i| key(&lines[i]) > new_key)
+        .map_or(last + 1, |&i| i);
+    lines.insert(at, line);
+    true
+}
+
+/// The root `Cargo.toml` with the new crate in the workspace and the harness.
+fn edit_cargo_toml(text: &str, name: &str) -> Result<String, String> {
+    let krate = format!("mecbench-{name}");
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let refs: Vec<&str> = text.lines().collect();
+    let sections = toml_sections(&refs);
+    let find = |h: &str| sections.iter().find(|s| s.0 == h).cloned();
+    let (Some(ws), Some(wsdeps), Some(deps)) = (
+        find("[workspace]"),
+        find("[workspace.dependencies]"),
+        find("[dependencies]"),
+    ) else {
+        return Err(
+            "Cargo.toml lacks a [workspace], [workspace.dependencies] or [dependencies] \
+                    section: is it the mecbench workspace's?"
+                .into(),
+        );
+    };
+    let starts = |l: &str, key: &str| {
+        l.trim_start()
+            .strip_prefix(key)
+            .is_some_and(|r| r.trim_start().starts_with(['=', '.']))
+    };
+    if (wsdeps.1..wsdeps.2).any(|i| starts(&lines[i], &krate))
+        || (deps.1..deps.2).any(|i| starts(&lines[i], &krate))
+    {
+        return Err(format!("Cargo.toml already names the crate `{krate}`"));
+    }
+    // Edits from the bottom up, so that the earlier line numbers stay valid.
+    let mut edits: Vec<(usize, usize, String, &str)> = vec![
+        (
+            deps.1,
+            deps.2,
+            format!("{krate}.workspace = true"),
+            "[dependencies]",
+        ),
+        (
+            wsdeps.1,
+            wsdeps.2,
+            format!("{krate} = {{ path = \"plugins/{name}\" }}"),
+            "[workspace.dependencies]",
+        ),
+    ];
+    edits.sort_by_key(|e| std::cmp::Reverse(e.0));
+    for (from, to, line, section) in edits {
+        let ok = insert_sorted(
+            &mut lines,
+            from,
+            to,
+            line,
+            |l| l.trim_start().starts_with("mecbench-"),
+            |l| l.split(['=', '.', ' ']).next().unwrap_or("").to_string(),
+        );
+        if !ok {
+            return Err(format!(
+                "Cargo.toml's {section} names no `mecbench-*` crate to add `{krate}` beside"
+            ));
+        }
+    }
+    // `members`: a glob over plugins/ already covers the new folder.
+    let members = (ws.1..ws.2).find(|&i| starts(&lines[i], "members"));
+    match members {
+        Some(i) if lines[i].contains("\"plugins/*\"") => {}
+        Some(i) if lines[i].trim_end().ends_with(']') => {
+            let l = &lines[i];
+            let close = l.rfind(']').unwrap_or(l.len());
+            let inner = l[..close].trim_end();
+            let sep = if inner.ends_with('[') || inner.ends_with(',') {
+                ""
+            } else {
+                ", "
+            };
+            lines[i] = format!("{inner}{sep}\"plugins/{name}\"]");
+        }
+        Some(i) => {
+            // A list over several lines: a line of its own before the closing bracket.
+            let close = (i..ws.2)
+                .find(|&j| lines[j].trim_start().starts_with(']'))
+                .ok_or("Cargo.toml: cannot find the end of [workspace] members")?;
+            lines.insert(close, format!("    \"plugins/{name}\","));
+        }
+        None => return Err("Cargo.toml's [workspace] has no `members` list".into()),
+    }
+    Ok(join(&lines, text.ends_with('\n')))
+}
+
+/// `src/plugins.rs` with the `use` line that links the new crate.
+fn edit_plugins_rs(text: &str, name: &str) -> Result<String, String> {
+    let ident = format!("mecbench_{}", name.replace('-', "_"));
+    let line = format!("use {ident} as _;");
+    if text.lines().any(|l| l.trim() == line) {
+        return Err(format!("src/plugins.rs already links `{ident}`"));
+    }
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let n = lines.len();
+    let is_use = |l: &str| l.starts_with("use mecbench_") && l.ends_with(" as _;");
+    if !insert_sorted(&mut lines, 0, n, line, is_use, |l| l.to_string()) {
+        return Err("src/plugins.rs has no `use mecbench_... as _;` line to add one beside".into());
+    }
+    Ok(join(&lines, text.ends_with('\n')))
+}
+
+/// The anchor of the expected-plugin list in `tests/registry.rs`.
+pub const REGISTRY_ANCHOR: &str = "const EXPECTED: &[(PluginKind, &str)] = &[";
+
+/// The tags of `kind` in the expected-plugin list of `tests/registry.rs`, if it has one.
+fn registry_tags(text: &str, kind: PluginKind) -> Option<Vec<String>> {
+    let start = text.find(REGISTRY_ANCHOR)?;
+    let body = &text[start + REGISTRY_ANCHOR.len()..];
+    let body = &body[..body.find("];")?];
+    let prefix = format!("(PluginKind::{}, \"", trait_name(kind));
+    Some(
+        body.lines()
+            .filter_map(|l| l.trim().strip_prefix(&prefix))
+            .filter_map(|r| r.split('"').next())
+            .map(str::to_string)
+            .collect(),
+    )
+}
+
+/// `tests/registry.rs` with the new plugin in its expected list, or `None` without the list.
+fn edit_registry_rs(text: &str, kind: PluginKind, name: &str) -> Option<String> {
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let from = lines.iter().position(|l| l.trim() == REGISTRY_ANCHOR)? + 1;
+    let to = (from..lines.len()).find(|&i| lines[i].trim() == "];")?;
+    let rank = |l: &str| {
+        let l = l.trim();
+        let k = ["Scheduler", "Trajectory", "Learner"]
+            .iter()
+            .position(|k| l.starts_with(&format!("(PluginKind::{k},")))
+            .unwrap_or(3);
+        format!("{k}{l}")
+    };
+    let line = format!("    (PluginKind::{}, \"{name}\"),", trait_name(kind));
+    let is_entry = |l: &str| l.trim().starts_with("(PluginKind::");
+    if !insert_sorted(&mut lines, from, to, line.clone(), is_entry, rank) {
+        lines.insert(to, line);
+    }
+    Some(join(&lines, text.ends_with('\n')))
+}
+
+fn read(root: &Path, rel: &str) -> Result<String, BadInput> {
+    std::fs::read_to_string(root.join(rel))
+        .map_err(|e| BadInput(format!("{}: cannot read: {e}", root.join(rel).display())))
+}
+
+/// Works out every file `bench new KIND NAME` writes under the repository root `root`, and
+/// checks that it can: the name is valid, the crate and tag are new, and the files to edit are
+/// the workspace's. Nothing is written.
+pub fn plan(root: &Path, kind: PluginKind, name: &str) -> Result<Scaffold, BadInput> {
+    check_name(name).map_err(BadInput)?;
+    let cargo = read(root, "Cargo.toml").map_err(|e| {
+        BadInput(format!(
+            "{e}\n(--dir must be the repository root, the folder of the workspace's Cargo.toml)"
+        ))
+    })?;
+    if !cargo.lines().any(|l| l.trim() == "[workspace]") {
+        return Err(BadInput(format!(
+            "{}: not a workspace manifest (no [workspace]): --dir must be the repository root",
+            root.join("Cargo.toml").display()
+        )));
+    }
+    let folder = root.join("plugins").join(name);
+    if folder.exists() {
+        return Err(BadInput(format!(
+            "{} already exists: choose another name, or remove it first",
+            folder.display()
+        )));
+    }
+    let registry_rs = std::fs::read_to_string(root.join("tests/registry.rs")).ok();
+    let registered = plugins_of(kind).iter().any(|p| p.name == name)
+        || registry_rs
+            .as_deref()
+            .and_then(|t| registry_tags(t, kind))
+            .is_some_and(|tags| tags.iter().any(|t| t == name));
+    if registered {
+        let names: Vec<&str> = plugins_of(kind).iter().map(|p| p.name).collect();
+        return Err(BadInput(format!(
+            "a {kind} `{name}` is already registered (the {} are {}): choose another name",
+            kind.plural(),
+            names.join(", ")
+        )));
+    }
+    let wrap = |file: &'static str| {
+        move |e: String| BadInput(format!("{}: {e}", root.join(file).display()))
+    };
+    let cargo = edit_cargo_toml(&cargo, name).map_err(wrap("Cargo.toml"))?;
+    let plugins_rs =
+        edit_plugins_rs(&read(root, "src/plugins.rs")?, name).map_err(wrap("src/plugins.rs"))?;
+    let dir = PathBuf::from("plugins").join(name);
+    let mut files = vec![
+        FileWrite {
+            path: dir.join("Cargo.toml"),
+            content: crate_manifest(name),
+            created: true,
+        },
+        FileWrite {
+            path: dir.join("src/lib.rs"),
+            content: fill(lib_template(kind), name),
+            created: true,
+        },
+        FileWrite {
+            path: dir.join("suite.yaml"),
+            content: fill(suite_template(kind), name),
+            created: true,
+        },
+        FileWrite {
+            path: "Cargo.toml".into(),
+            content: cargo,
+            created: false,
+        },
+        FileWrite {
+            path: "src/plugins.rs".into(),
+            content: plugins_rs,
+            created: false,
+        },
+    ];
+    let mut notes = Vec::new();
+    match registry_rs.and_then(|t| edit_registry_rs(&t, kind, name)) {
+        Some(content) => files.push(FileWrite {
+            path: "tests/registry.rs".into(),
+            content,
+            created: false,
+        }),
+        None => notes.push(format!(
+            "tests/registry.rs has no `{REGISTRY_ANCHOR}` list: add ({kind}, \"{name}\") to the \
+             plugins it expects yourself"
+        )),
+    }
+    Ok(Scaffold {
+        kind,
+        name: name.to_string(),
+        files,
+        notes,
+    })
+}
+
+/// Writes the scaffold's files under `root`. On a failure it removes what it created and puts
+/// back what it edited, so that the tree is as it was.
+pub fn apply(root: &Path, s: &Scaffold) -> Result<(), String> {
+    let folder = root.join("plugins").join(&s.name);
+    let mut edited: Vec<(PathBuf, String)> = Vec::new();
+    let result = (|| -> Result<(), String> {
+        for f in &s.files {
+            let path = root.join(&f.path);
+            if f.created {
+                if let Some(parent) = path.parent() {
+                    std::fs::create_dir_all(parent)
+                        .map_err(|e| format!("{}: cannot create: {e}", parent.display()))?;
+                }
+            } else {
+                let old = std::fs::read_to_string(&path)
+                    .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+                edited.push((path.clone(), old));
+            }
+            // Through a temporary file and a rename, so that no file is ever half written.
+            let tmp = path.with_extension("bench-new.tmp");
+            std::fs::write(&tmp, &f.content)
+                .and_then(|()| std::fs::rename(&tmp, &path))
+                .map_err(|e| {
+                    let _ = std::fs::remove_file(&tmp);
+                    format!("{}: cannot write: {e}", path.display())
+                })?;
+        }
+        Ok(())
+    })();
+    if result.is_err() {
+        for (path, old) in edited.iter().rev() {
+            let _ = std::fs::write(path, old);
+        }
+        let _ = std::fs::remove_dir_all(&folder);
+    }
+    result
+}
+
+/// `bench new KIND NAME [--dir DIR]`.
+pub fn cmd(args: &Args) -> anyhow::Result<i32> {
+    let kind = parse_kind(&args.kind)?;
+    let s = plan(&args.dir, kind, &args.name)?;
+    apply(&args.dir, &s).map_err(|e| anyhow::anyhow!("{e} (nothing was changed)"))?;
+    print!("{}", report(&s));
+    Ok(exit::OK)
+}
+
+/// What `bench new` prints after writing: the files and the next commands.
+pub fn report(s: &Scaffold) -> String {
+    let mut out = format!(
+        "new {} `{}` in crate mecbench-{}:\n",
+        s.kind, s.name, s.name
+    );
+    for f in &s.files {
+        let verb = if f.created { "wrote " } else { "edited" };
+        out.push_str(&format!("  {verb} {}\n", f.path.display()));
+    }
+    for n in &s.notes {
+        out.push_str(&format!("note: {n}\n"));
+    }
+    out.push_str(&format!(
+        "next:\n  cargo build --release\n  ./target/release/bench list {kind} {name}\n  \
+         ./target/release/bench run plugins/{name}/suite.yaml\n  \
+         cargo test -p mecbench-{name}            # its unit test\n  \
+         bash scripts/plugin-test.sh mecbench-{name}  # alone, without libtorch\n",
+        kind = s.kind,
+        name = s.name
+    ));
+    out
+}
+
+fn fill(template: &str, name: &str) -> String {
+    template
+        .replace("__ident__", &format!("mecbench_{}", name.replace('-', "_")))
+        .replace("__NAME__", name)
+        .replace("__Type__", &type_name(name))
+}
+
+fn crate_manifest(name: &str) -> String {
+    fill(
+        "[package]\nname = \"mecbench-__NAME__\"\nversion.workspace = true\n\
+         edition.workspace = true\nlicense.workspace = true\nrust-version.workspace = true\n\n\
+         [dependencies]\nmecbench-sdk.workspace = true\nserde.workspace = true\n\
+         typetag.workspace = true\n",
+        name,
+    )
+}
+
+fn lib_template(kind: PluginKind) -> &'static str {
+    match kind {
+        PluginKind::Scheduler => SCHEDULER_LIB,
+        PluginKind::Trajectory => TRAJECTORY_LIB,
+        PluginKind::Learner => LEARNER_LIB,
+    }
+}
+
+fn suite_template(kind: PluginKind) -> &'static str {
+    match kind {
+        PluginKind::Scheduler => SCHEDULER_SUITE,
+        PluginKind::Trajectory => TRAJECTORY_SUITE,
+        PluginKind::Learner => LEARNER_SUITE,
+    }
+}
+
+const SCHEDULER_SUITE: &str = "\
+# The scheduler `__NAME__` against FCFS on a small instance: `bench run plugins/__NAME__/suite.yaml`.
+name: __NAME__
+seeds: [1, 2]
+env: {gds: 5, slots: 60}
+framework: {eval_episodes: 2}
+methods:
+  - {name: tour-__NAME__, learner: {kind: greedy, trajectory: {kind: tour}}, scheduler: {kind: __NAME__}}
+  - {name: tour-fcfs, learner: {kind: greedy, trajectory: {kind: tour}}, scheduler: {kind: fcfs}}
+";
+
+const TRAJECTORY_SUITE: &str = "\
+# The trajectory `__NAME__` against the tour on a small instance: `bench run plugins/__NAME__/suite.yaml`.
+name: __NAME__
+seeds: [1, 2]
+env: {gds: 5, slots: 60}
+framework: {eval_episodes: 2}
+methods:
+  - {name: greedy-__NAME__, learner: {kind: greedy, trajectory: {kind: __NAME__}}, scheduler: {kind: fcfs}}
+  - {name: greedy-tour, learner: {kind: greedy, trajectory: {kind: tour}}, scheduler: {kind: fcfs}}
+";
+
+const LEARNER_SUITE: &str = "\
+# The learner `__NAME__` against the greedy tour on a small instance: `bench run plugins/__NAME__/suite.yaml`.
+name: __NAME__
+seeds: [1, 2]
+env: {gds: 5, slots: 60}
+framework: {eval_episodes: 2}
+methods:
+  - {name: __NAME__, learner: {kind: __NAME__}, scheduler: {kind: fcfs}}
+  - {name: greedy-tour, learner: {kind: greedy, trajectory: {kind: tour}}, scheduler: {kind: fcfs}}
+";
+
+const SCHEDULER_LIB: &str = r##"//! The scheduler `__NAME__`: runs the UAV's queue by arrival time at the UAV (first come, first
+//! served), or newest first with `newest_first: true`. A skeleton written by `bench new`: change
+//! [`__Type__::order`] to your rule, its parameters to yours, and the test to your numbers.
+//!
+//! A plugin crate needs four things, all here or done by `bench new`:
+//!
+//! 1. a configuration struct that serde reads from a suite (its fields are the parameters),
+//! 2. an implementation of the plugin trait marked `#[typetag::serde(name = "__NAME__")]`, so
+//!    that `kind: __NAME__` in a suite finds it,
+//! 3. a [`mecbench_sdk::register_plugin!`] block, so that `bench list` describes it,
+//! 4. a `use __ident__ as _;` line in the harness's `src/plugins.rs`, so that it is
+//!    linked.
+//!
+//! A suite names it like any scheduler: `scheduler: {kind: __NAME__, newest_first: false}`.
+
+#![warn(missing_docs)]
+
+use mecbench_sdk::{QueuedTask, Scheduler, SimRng};
+use serde::{Deserialize, Serialize};
+
+/// Runs the queue by arrival time at the UAV `arrival_s`, ties by upload order `seq`; with
+/// `newest_first`, latest arrival first. Uses no randomness.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+// `deny_unknown_fields` makes a misspelt parameter an error instead of a silent default;
+// `default` lets a suite leave out any parameter (the values of `Default`).
+#[serde(deny_unknown_fields, default)]
+pub struct __Type__ {
+    /// Run the latest arrival first instead of the earliest.
+    pub newest_first: bool,
+}
+
+// The tag after `kind:` in a suite; unique among the schedulers.
+#[typetag::serde(name = "__NAME__")]
+impl Scheduler for __Type__ {
+    /// Writes into `order` (cleared first) a permutation of `0..queue.len()`. `rng` is the
+    /// cell's scheduler stream: draw only from it, so that a seed gives the same run every time.
+    fn order(
+        &self,
+        queue: &[QueuedTask],
+        _cpu_free_s: f64,
+        _rng: &mut SimRng,
+        order: &mut Vec<usize>,
+    ) {
+        order.clear();
+        order.extend(0..queue.len());
+        order.sort_by(|&a, &b| {
+            let (ta, tb) = (&queue[a], &queue[b]);
+            let by_arrival = ta.arrival_s.total_cmp(&tb.arrival_s);
+            let by_arrival = if self.newest_first {
+                by_arrival.reverse()
+            } else {
+                by_arrival
+            };
+            by_arrival.then(ta.seq.cmp(&tb.seq))
+        });
+    }
+}
+
+// What `bench list` prints: `config` is the type above, its `Default` gives the defaults; each
+// parameter as `"field" => "meaning (unit)"`.
+mecbench_sdk::register_plugin! {
+    kind: Scheduler,
+    name: "__NAME__",
+    config: __Type__,
+    summary: "by arrival time at the UAV, or newest first (a bench new skeleton)",
+    params: [
+        "newest_first" => "run the latest arrival first instead of the earliest",
+    ],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mecbench_sdk::rand::SeedableRng;
+    use mecbench_sdk::schedule_cost;
+
+    fn task(arrival_s: f64, work_s: f64, seq: u64) -> QueuedTask {
+        QueuedTask {
+            arrival_s,
+            work_s,
+            generated_s: 0.0,
+            seq,
+            gd: 0,
+        }
+    }
+
+    fn order(s: &__Type__, queue: &[QueuedTask]) -> Vec<usize> {
+        let mut order = vec![7; 9]; // stale content: `order` must clear it
+        s.order(queue, 0.0, &mut SimRng::seed_from_u64(1), &mut order);
+        order
+    }
+
+    #[test]
+    fn orders_by_arrival_and_costs_what_the_hand_computes() {
+        // Queue index: (arrival_s, work_s): 0: (1.0, 0.5), 1: (0.0, 3.0), 2: (0.5, 1.0).
+        let q = [task(1.0, 0.5, 2), task(0.0, 3.0, 0), task(0.5, 1.0, 1)];
+        let s = __Type__::default();
+        assert_eq!(order(&s, &q), vec![1, 2, 0]);
+        // By hand, from a free CPU at 0 s: task 1 runs 0-3 s (3 s after its arrival), task 2
+        // 3-4 s (3.5 s), task 0 4-4.5 s (3.5 s): 10 s in all.
+        assert_eq!(schedule_cost(&q, &order(&s, &q), 0.0), 10.0);
+        // Newest first: task 0 runs 1-1.5 s (0.5 s), task 2 1.5-2.5 s (2 s), task 1 2.5-5.5 s
+        // (5.5 s): 8 s.
+        let newest = __Type__ { newest_first: true };
+        assert_eq!(order(&newest, &q), vec![0, 2, 1]);
+        assert_eq!(schedule_cost(&q, &order(&newest, &q), 0.0), 8.0);
+    }
+}
+"##;
+
+const TRAJECTORY_LIB: &str = r##"//! The trajectory `__NAME__`: flies straight to a target point at a fixed ground speed, then
+//! hovers there. A skeleton written by `bench new`: change [`__Type__Plan::next_move`] to your
+//! rule, the parameters to yours, and the test to your numbers.
+//!
+//! A plugin crate needs four things, all here or done by `bench new`:
+//!
+//! 1. a configuration struct that serde reads from a suite (its fields are the parameters),
+//! 2. an implementation of the plugin trait marked `#[typetag::serde(name = "__NAME__")]`, so
+//!    that `kind: __NAME__` in a suite finds it,
+//! 3. a [`mecbench_sdk::register_plugin!`] block, so that `bench list` describes it,
+//! 4. a `use __ident__ as _;` line in the harness's `src/plugins.rs`, so that it is
+//!    linked.
+//!
+//! A greedy learner flies it: `learner: {kind: greedy, trajectory: {kind: __NAME__}}`.
+
+#![warn(missing_docs)]
+
+use mecbench_sdk::geometry::{distance, pos, Position};
+use mecbench_sdk::{MapContext, Move, PluginError, SimRng, Trajectory, TrajectoryPlan};
+use serde::{Deserialize, Serialize};
+
+/// Flies straight from the start to `target_m` at `speed_mps`, then hovers there.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+// `deny_unknown_fields` makes a misspelt parameter an error instead of a silent default;
+// `default` lets a suite leave out any parameter (the values of `Default`).
+#[serde(deny_unknown_fields, default)]
+pub struct __Type__ {
+    /// The point to fly to, [x, y] (m); `None` for the centre of the area. It must lie inside
+    /// the area.
+    #[serde(deserialize_with = "mecbench_sdk::validate::finite_pair_opt")]
+    pub target_m: Option<[f64; 2]>,
+    /// Ground speed (m/s); the move of a slot is at most the UAV's maximum, v_max tau.
+    #[serde(deserialize_with = "mecbench_sdk::validate::positive")]
+    pub speed_mps: f64,
+}
+
+impl Default for __Type__ {
+    fn default() -> Self {
+        __Type__ {
+            target_m: None,
+            speed_mps: 10.0,
+        }
+    }
+}
+
+// The tag after `kind:` in a suite; unique among the trajectories.
+#[typetag::serde(name = "__NAME__")]
+impl Trajectory for __Type__ {
+    /// The plan of one episode. A parameter that cannot work on this map is an error here,
+    /// which `bench validate` reports before anything runs.
+    fn plan(&self, map: &MapContext<'_>) -> Result<Box<dyn TrajectoryPlan>, PluginError> {
+        let [w, h] = map.area_m;
+        let [x, y] = self.target_m.unwrap_or([w / 2.0, h / 2.0]);
+        if !(0.0..=w).contains(&x) || !(0.0..=h).contains(&y) {
+            return Err(PluginError::InvalidParam {
+                plugin: "__NAME__".into(),
+                param: "target_m".into(),
+                reason: format!("[{x}, {y}] lies outside the area [0, {w}] x [0, {h}] m"),
+            });
+        }
+        Ok(Box::new(__Type__Plan {
+            target: pos(x, y),
+            step_m: (self.speed_mps * map.slot_s).min(map.max_step_m),
+        }))
+    }
+}
+
+/// One episode of [`__Type__`]: the target and the longest move of a slot.
+struct __Type__Plan {
+    target: Position,
+    step_m: f64,
+}
+
+impl TrajectoryPlan for __Type__Plan {
+    /// Straight towards the target, at most `step_m`; a hover once there.
+    fn next_move(&mut self, pos_m: Position, _slot: usize, _rng: &mut SimRng) -> Move {
+        if distance(&pos_m, &self.target) == 0.0 {
+            return Move::HOVER;
+        }
+        Move::towards(pos_m, self.target, self.step_m)
+    }
+}
+
+// What `bench list` prints: `config` is the type above, its `Default` gives the defaults; each
+// parameter as `"field" => "meaning (unit)"`.
+mecbench_sdk::register_plugin! {
+    kind: Trajectory,
+    name: "__NAME__",
+    config: __Type__,
+    summary: "straight to a target point, then hover (a bench new skeleton)",
+    params: [
+        "target_m" => "the point [x, y] to fly to (m); null for the centre of the area",
+        "speed_mps" => "ground speed (m/s), at most the UAV's maximum speed",
+    ],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mecbench_sdk::rand::SeedableRng;
+
+    fn map(gds: &[Position]) -> MapContext<'_> {
+        MapContext {
+            area_m: [1000.0, 1000.0],
+            gd_positions: gds,
+            start_m: pos(100.0, 100.0),
+            max_step_m: 250.0,
+            slot_s: 1.0,
+            coverage_radius_m: 100.0,
+        }
+    }
+
+    #[test]
+    fn flies_to_the_target_then_hovers() {
+        // From (100, 100) to (400, 500): 300 m east, 400 m north, 500 m in all.
+        let t = __Type__ {
+            target_m: Some([400.0, 500.0]),
+            speed_mps: 100.0,
+        };
+        let mut plan = t.plan(&map(&[])).expect("plan");
+        let mut rng = SimRng::seed_from_u64(1);
+        let m = plan.next_move(pos(100.0, 100.0), 0, &mut rng);
+        // 100 m/s for a 1 s slot: 100 m along atan2(400, 300) = 0.927295... rad.
+        assert_eq!(m.distance_m, 100.0);
+        assert!((m.heading_rad - 0.927_295_218_001_612_2).abs() < 1e-12);
+        // 50 m short of it, the move is the 50 m left; at it, a hover.
+        let m = plan.next_move(pos(370.0, 460.0), 1, &mut rng);
+        assert!((m.distance_m - 50.0).abs() < 1e-9);
+        assert_eq!(plan.next_move(pos(400.0, 500.0), 2, &mut rng), Move::HOVER);
+        // A target outside the area is an error that names the parameter.
+        let out = __Type__ {
+            target_m: Some([1200.0, 0.0]),
+            ..t
+        };
+        let e = out.plan(&map(&[])).err().expect("outside").to_string();
+        assert!(e.contains("`target_m`"), "{e}");
+    }
+}
+"##;
+
+const LEARNER_LIB: &str = r##"//! The learner `__NAME__`: a heuristic that flies towards the nearest GD with a task waiting, at a
+//! fixed ground speed, and lets the nearest eligible GD upload each slot. It never learns. A
+//! skeleton written by `bench new`: change [`towards_nearest_waiting`] to your rule, the
+//! parameters to yours, and the test to your numbers.
+//!
+//! A plugin crate needs four things, all here or done by `bench new`:
+//!
+//! 1. a configuration struct that serde reads from a suite (its fields are the parameters),
+//! 2. an implementation of the plugin trait marked `#[typetag::serde(name = "__NAME__")]`, so
+//!    that `kind: __NAME__` in a suite finds it,
+//! 3. a [`mecbench_sdk::register_plugin!`] block, so that `bench list` describes it,
+//! 4. a `use __ident__ as _;` line in the harness's `src/plugins.rs`, so that it is
+//!    linked.
+//!
+//! A suite names it like any learner: `learner: {kind: __NAME__}`.
+
+#![warn(missing_docs)]
+
+use mecbench_sdk::geometry::{distance, Position};
+use mecbench_sdk::{
+    BuildContext, DirectControl, HeuristicPolicy, Learner, LearnerInstance, Move, PluginError,
+    SimRng, UavMecEnv,
+};
+use serde::{Deserialize, Serialize};
+
+/// Flies towards the nearest GD with a task waiting at `speed_mps` (a hover when none waits),
+/// and serves the nearest eligible GD.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+// `deny_unknown_fields` makes a misspelt parameter an error instead of a silent default;
+// `default` lets a suite leave out any parameter (the values of `Default`).
+#[serde(deny_unknown_fields, default)]
+pub struct __Type__ {
+    /// Ground speed (m/s); the move of a slot is at most the UAV's maximum, v_max tau.
+    #[serde(deserialize_with = "mecbench_sdk::validate::positive")]
+    pub speed_mps: f64,
+}
+
+impl Default for __Type__ {
+    fn default() -> Self {
+        __Type__ { speed_mps: 10.0 }
+    }
+}
+
+// The tag after `kind:` in a suite; unique among the learners.
+#[typetag::serde(name = "__NAME__")]
+impl Learner for __Type__ {
+    /// A heuristic policy: the harness evaluates it as it is, without training.
+    fn build(&self, _ctx: &BuildContext) -> Result<LearnerInstance, PluginError> {
+        Ok(LearnerInstance::Heuristic(Box::new(__Type__Policy {
+            speed_mps: self.speed_mps,
+        })))
+    }
+}
+
+/// The policy [`__Type__`] builds.
+struct __Type__Policy {
+    speed_mps: f64,
+}
+
+/// The move from `uav` towards the nearest of the `gds` whose `waiting` is true, at most
+/// `step_m` long (ties by index); a hover when none waits.
+pub fn towards_nearest_waiting(
+    uav: Position,
+    gds: &[Position],
+    waiting: impl Fn(usize) -> bool,
+    step_m: f64,
+) -> Move {
+    let mut best: Option<(f64, usize)> = None;
+    for (i, gd) in gds.iter().enumerate() {
+        let d = distance(&uav, gd);
+        if waiting(i) && best.is_none_or(|(bd, _)| d < bd) {
+            best = Some((d, i));
+        }
+    }
+    match best {
+        Some((_, i)) => Move::towards(uav, gds[i], step_m),
+        None => Move::HOVER,
+    }
+}
+
+impl HeuristicPolicy for __Type__Policy {
+    fn begin_episode(&mut self, _env: &UavMecEnv) -> Result<(), PluginError> {
+        Ok(())
+    }
+
+    fn control(&mut self, env: &UavMecEnv, _rng: &mut SimRng) -> DirectControl {
+        let map = env.map_context();
+        let step_m = (self.speed_mps * map.slot_s).min(map.max_step_m);
+        let m = towards_nearest_waiting(
+            env.uav_position(),
+            env.gd_positions(),
+            |i| env.buffered_tasks(i) > 0,
+            step_m,
+        );
+        DirectControl {
+            heading_rad: m.heading_rad,
+            distance_m: m.distance_m,
+            serve: env.nearest_eligible(),
+        }
+    }
+}
+
+// What `bench list` prints: `config` is the type above, its `Default` gives the defaults; each
+// parameter as `"field" => "meaning (unit)"`.
+mecbench_sdk::register_plugin! {
+    kind: Learner,
+    name: "__NAME__",
+    config: __Type__,
+    summary: "fly towards the nearest GD with a task waiting, serve the nearest eligible one (a bench new skeleton)",
+    params: [
+        "speed_mps" => "ground speed (m/s), at most the UAV's maximum speed",
+    ],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mecbench_sdk::geometry::pos;
+
+    #[test]
+    fn heads_for_the_nearest_waiting_gd() {
+        // GD 1 is nearest but has nothing waiting; GD 0, at (300, 400) from the UAV at the
+        // origin, is 500 m away; GD 2 is 1000 m away.
+        let gds = [pos(300.0, 400.0), pos(10.0, 0.0), pos(600.0, 800.0)];
+        let waiting = |i: usize| i != 1;
+        let m = towards_nearest_waiting(pos(0.0, 0.0), &gds, waiting, 100.0);
+        // 100 m along atan2(400, 300) = 0.927295... rad.
+        assert_eq!(m.distance_m, 100.0);
+        assert!((m.heading_rad - 0.927_295_218_001_612_2).abs() < 1e-12);
+        // A step longer than the way there stops at the GD: 500 m.
+        let m = towards_nearest_waiting(pos(0.0, 0.0), &gds, waiting, 2000.0);
+        assert_eq!(m.distance_m, 500.0);
+        // Nothing waiting: a hover.
+        let none = towards_nearest_waiting(pos(0.0, 0.0), &gds, |_| false, 100.0);
+        assert_eq!(none, Move::HOVER);
+    }
+}
+"##;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names() {
+        assert!(check_name("lst").is_ok());
+        assert!(check_name("my-order2").is_ok());
+        for bad in ["", "Lst", "2x", "a_b", "a--b", "a-", "a b", "ü"] {
+            assert!(check_name(bad).is_err(), "{bad}");
+        }
+        assert!(check_name(&"a".repeat(MAX_NAME_LEN + 1)).is_err());
+        assert_eq!(type_name("my-order2"), "MyOrder2");
+    }
+
+    #[test]
+    fn cargo_toml_gets_one_line_in_each_list() {
+        let before = "[workspace]\nmembers = [\"plugins/*\"]\n\n[workspace.dependencies]\nserde = \"1\"\nmecbench-sdk = { path = \"plugins/sdk\" }\nmecbench-trajectories = { path = \"plugins/trajectories\" }\n\n[package]\nname = \"mecbench\"\n\n[dependencies]\nmecbench-sdk.workspace = true\nmecbench-trajectories.workspace = true\nserde.workspace = true\n";
+        let after = edit_cargo_toml(before, "lst").expect("edits");
+        assert_eq!(
+            after,
+            before
+                .replace(
+                    "mecbench-trajectories = {",
+                    "mecbench-lst = { path = \"plugins/lst\" }\nmecbench-trajectories = {"
+                )
+                .replace(
+                    "mecbench-trajectories.workspace",
+                    "mecbench-lst.workspace = true\nmecbench-trajectories.workspace"
+                )
+        );
+        assert!(edit_cargo_toml(&after, "lst")
+            .expect_err("twice")
+            .contains("already names the crate `mecbench-lst`"));
+        // An explicit member list gets the folder.
+        let listed = before.replace("\"plugins/*\"", "\"plugins/sdk\"");
+        let after = edit_cargo_toml(&listed, "lst").expect("edits");
+        assert!(after.contains("members = [\"plugins/sdk\", \"plugins/lst\"]\n"));
+    }
+
+    #[test]
+    fn plugins_rs_and_registry_rs_get_a_sorted_line() {
+        let p = "//! doc\n\nuse mecbench_learners as _;\nuse mecbench_schedulers as _;\n\npub fn linked() {}\n";
+        assert_eq!(
+            edit_plugins_rs(p, "my-order").expect("edits"),
+            p.replace(
+                "use mecbench_schedulers",
+                "use mecbench_my_order as _;\nuse mecbench_schedulers"
+            )
+        );
+        let r = format!(
+            "{REGISTRY_ANCHOR}\n    (PluginKind::Scheduler, \"fcfs\"),\n    (PluginKind::Scheduler, \"sa\"),\n    (PluginKind::Trajectory, \"tour\"),\n    (PluginKind::Learner, \"greedy\"),\n];\n"
+        );
+        let edited = edit_registry_rs(&r, PluginKind::Scheduler, "lst").expect("list");
+        assert_eq!(
+            edited,
+            r.replace(
+                "    (PluginKind::Scheduler, \"sa\")",
+                "    (PluginKind::Scheduler, \"lst\"),\n    (PluginKind::Scheduler, \"sa\")"
+            )
+        );
+        assert_eq!(
+            registry_tags(&edited, PluginKind::Scheduler),
+            Some(vec!["fcfs".into(), "lst".into(), "sa".into()])
+        );
+        let edited = edit_registry_rs(&r, PluginKind::Learner, "zz").expect("list");
+        assert!(
+            edited.ends_with("(PluginKind::Learner, \"zz\"),\n];\n"),
+            "{edited}"
+        );
+    }
+}
