@@ -17,32 +17,205 @@ methods:
 ";
 
 #[test]
-fn list_shows_every_plugin_with_defaults() {
+fn list_without_a_kind_is_a_summary_schedulers_first() {
     let o = bench(&["list"]);
     assert!(o.status.success());
     let s = text(&o.stdout);
-    for needle in [
-        "learners:",
-        "schedulers:",
-        "trajectories:",
-        "greedy",
+    let at = |needle: &str| {
+        s.find(needle)
+            .unwrap_or_else(|| panic!("`{needle}` missing from bench list:\n{s}"))
+    };
+    assert!(at("schedulers:\n") < at("trajectories:\n"));
+    assert!(at("trajectories:\n") < at("learners:\n"));
+    for tag in [
         "fcfs",
-        "sjf",
         "priority",
-        "sa",
         "random",
-        "random-walk",
+        "sa",
+        "sjf",
         "circle",
+        "random-walk",
         "spiral",
         "tour",
-        "cooling = 0.95",
-        "radius_m = 300",
+        "greedy",
+        "ppo",
+        "sac",
+        "td3",
+        "tdl",
     ] {
-        assert!(
-            s.contains(needle),
-            "`{needle}` missing from bench list:\n{s}"
-        );
+        at(&format!("\n  {tag:<14} "));
     }
+    // One line per plugin, the three headings, the blank line after each and the hint.
+    assert_eq!(s.lines().count(), 14 + 3 + 3 + 1, "{s}");
+}
+
+#[test]
+fn list_filters_by_kind_and_tag_and_prints_defaults_as_yaml() {
+    let o = bench(&["list", "scheduler", "sa"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let s = text(&o.stdout);
+    let lines: Vec<&str> = s.lines().map(str::trim_end).collect();
+    assert!(lines[0].starts_with("# sa: "), "{s}");
+    assert_eq!(lines[1..3], ["scheduler:", "  kind: sa"]);
+    // SA's defaults (plugins/schedulers/src/sa.rs), each with its documentation as a comment.
+    for (i, p) in [
+        "init: random",
+        "swaps_per_temperature: 20",
+        "cooling: 0.95",
+        "max_temperatures: 100",
+        "t_min_ratio: 0.001",
+    ]
+    .iter()
+    .enumerate()
+    {
+        assert!(lines[3 + i].starts_with(&format!("  {p} ")), "{s}");
+        assert!(lines[3 + i].contains(" # "), "{s}");
+    }
+    assert_eq!(lines.len(), 8, "{s}");
+    // Nested maps and lists in flow style.
+    let s = text(&bench(&["list", "learners", "greedy"]).stdout);
+    assert!(
+        s.contains("\n  trajectory: {kind: tour, speed_mps: 10.0} "),
+        "{s}"
+    );
+    let s = text(&bench(&["list", "learner"]).stdout);
+    assert!(s.contains("\n  hidden: [64, 64] "), "{s}");
+    assert!(
+        s.starts_with("# learners (5): paste one under a method's `learner:`\n"),
+        "{s}"
+    );
+    assert_eq!(s.matches("\nlearner:\n  kind: ").count(), 5, "{s}");
+    // The plural and the singular are the same.
+    assert_eq!(
+        bench(&["list", "trajectory"]).stdout,
+        bench(&["list", "trajectories"]).stdout
+    );
+}
+
+#[test]
+fn list_with_an_unknown_kind_or_tag_is_bad_input() {
+    let o = bench(&["list", "schedular"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(
+        text(&o.stderr).trim_end(),
+        "error: unknown plugin kind `schedular`: expected one of scheduler, trajectory, learner \
+         (or schedulers, trajectories, learners)"
+    );
+    let o = bench(&["list", "scheduler", "edf"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(
+        text(&o.stderr).trim_end(),
+        "error: no scheduler `edf`: the schedulers are fcfs, priority, random, sa, sjf"
+    );
+    assert!(o.stdout.is_empty());
+    let o = bench(&["list", "circle"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("`circle` is a trajectory: `bench list trajectory circle`"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+/// The YAML block `bench list KIND TAG` prints for one plugin, indented by `indent` spaces.
+fn pasted(kind: &str, tag: &str, indent: usize) -> String {
+    let o = bench(&["list", kind, tag]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    text(&o.stdout)
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| format!("{}{l}\n", " ".repeat(indent)))
+        .collect()
+}
+
+#[test]
+fn every_printed_default_pastes_into_a_suite_and_reads_back_as_the_default() {
+    use mecbench::sdk::registry::{plugins_of, PluginKind};
+    mecbench::plugins::linked();
+    let mut yaml = String::from("name: pasted\nseeds: [1]\nenv: {gds: 3, slots: 10}\nmethods:\n");
+    let mut expected = Vec::new();
+    for kind in [
+        PluginKind::Scheduler,
+        PluginKind::Trajectory,
+        PluginKind::Learner,
+    ] {
+        for p in plugins_of(kind) {
+            let i = expected.len();
+            match kind {
+                PluginKind::Scheduler => yaml.push_str(&format!(
+                    "  - name: m{i}\n    learner: {{kind: greedy}}\n{}",
+                    pasted("scheduler", p.name, 4)
+                )),
+                PluginKind::Trajectory => yaml.push_str(&format!(
+                    "  - name: m{i}\n    learner:\n      kind: greedy\n{}",
+                    pasted("trajectory", p.name, 6)
+                )),
+                PluginKind::Learner => {
+                    yaml.push_str(&format!("  - name: m{i}\n{}", pasted("learner", p.name, 4)))
+                }
+            }
+            expected.push((kind, p));
+        }
+    }
+    assert_eq!(expected.len(), 14);
+    let (_tmp, suite) = suite_in_tempdir(&yaml);
+    let o = bench(&["validate", suite.to_str().expect("utf8")]);
+    assert!(o.status.success(), "{}\n{yaml}", text(&o.stderr));
+    assert!(
+        text(&o.stdout).contains("14 methods x 1 seeds = 14 cells"),
+        "{}",
+        text(&o.stdout)
+    );
+    // Each pasted plugin is exactly its defaults.
+    let loaded = mecbench::suite::load(&suite).expect("loads");
+    for (m, (kind, p)) in loaded.suite.methods.iter().zip(&expected) {
+        let got = match kind {
+            PluginKind::Scheduler => serde_yaml::to_value(&m.scheduler),
+            PluginKind::Trajectory => {
+                serde_yaml::to_value(&m.learner).map(|v| v["trajectory"].clone())
+            }
+            PluginKind::Learner => serde_yaml::to_value(&m.learner),
+        };
+        let mut got = got.expect("serialises");
+        assert_eq!(got["kind"].as_str(), Some(p.name));
+        if let serde_yaml::Value::Mapping(map) = &mut got {
+            map.remove("kind");
+        }
+        let mut want = (p.defaults)();
+        if let serde_yaml::Value::Mapping(map) = &mut want {
+            map.remove("kind");
+        }
+        assert_eq!(got, want, "{kind} {}", p.name);
+    }
+}
+
+#[test]
+fn a_grid_named_by_a_parameter_validates_and_a_colliding_one_says_where() {
+    let yaml = "name: g\nseeds: [1]\nenv: {gds: 3, slots: 10}\ngrid:\n  name: \"sa-{scheduler.cooling}\"\n  learner: [{kind: greedy}]\n  scheduler: [{kind: sa, cooling: 0.8}, {kind: sa}]\n";
+    let (tmp, suite) = suite_in_tempdir(yaml);
+    let o = bench(&["validate", suite.to_str().expect("utf8")]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let names: Vec<String> = mecbench::suite::load(&suite)
+        .expect("loads")
+        .suite
+        .methods
+        .iter()
+        .map(|m| m.name.clone())
+        .collect();
+    assert_eq!(names, ["sa-0.8", "sa-0.95"]);
+    let clash = write_suite(
+        tmp.path(),
+        "clash.yaml",
+        &yaml.replace("sa-{scheduler.cooling}", "{learner}-{scheduler}"),
+    );
+    let o = bench(&["validate", clash.to_str().expect("utf8")]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = text(&o.stderr);
+    assert!(
+        e.contains("clash.yaml:5:3: key `grid.name`: grid members"),
+        "{e}"
+    );
+    assert!(e.contains("here `{scheduler.cooling}`"), "{e}");
 }
 
 #[test]

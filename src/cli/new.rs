@@ -150,11 +150,17 @@ fn insert_sorted(
     let Some(&last) = entries.last() else {
         return false;
     };
+    let keys: Vec<String> = entries.iter().map(|&i| key(&lines[i])).collect();
     let new_key = key(&line);
-    let at = entries
-        .iter()
-        .find(|&&i| key(&lines[i]) > new_key)
-        .map_or(last + 1, |&i| i);
+    let at = if keys.windows(2).all(|w| w[0] <= w[1]) {
+        entries
+            .iter()
+            .zip(&keys)
+            .find(|(_, k)| **k > new_key)
+            .map_or(last + 1, |(&i, _)| i)
+    } else {
+        last + 1
+    };
     lines.insert(at, line);
     true
 }
@@ -940,26 +946,33 @@ mod tests {
     #[test]
     fn cargo_toml_gets_one_line_in_each_list() {
         let before = "[workspace]\nmembers = [\"plugins/*\"]\n\n[workspace.dependencies]\nserde = \"1\"\nmecbench-sdk = { path = \"plugins/sdk\" }\nmecbench-trajectories = { path = \"plugins/trajectories\" }\n\n[package]\nname = \"mecbench\"\n\n[dependencies]\nmecbench-sdk.workspace = true\nmecbench-trajectories.workspace = true\nserde.workspace = true\n";
-        let after = edit_cargo_toml(before, "lst").expect("edits");
+        let after = edit_cargo_toml(before, "spin").expect("edits");
         assert_eq!(
             after,
             before
                 .replace(
                     "mecbench-trajectories = {",
-                    "mecbench-lst = { path = \"plugins/lst\" }\nmecbench-trajectories = {"
+                    "mecbench-spin = { path = \"plugins/spin\" }\nmecbench-trajectories = {"
                 )
                 .replace(
                     "mecbench-trajectories.workspace",
-                    "mecbench-lst.workspace = true\nmecbench-trajectories.workspace"
+                    "mecbench-spin.workspace = true\nmecbench-trajectories.workspace"
                 )
         );
-        assert!(edit_cargo_toml(&after, "lst")
+        assert!(edit_cargo_toml(&after, "spin")
             .expect_err("twice")
-            .contains("already names the crate `mecbench-lst`"));
+            .contains("already names the crate `mecbench-spin`"));
         // An explicit member list gets the folder.
         let listed = before.replace("\"plugins/*\"", "\"plugins/sdk\"");
-        let after = edit_cargo_toml(&listed, "lst").expect("edits");
-        assert!(after.contains("members = [\"plugins/sdk\", \"plugins/lst\"]\n"));
+        let after = edit_cargo_toml(&listed, "spin").expect("edits");
+        assert!(after.contains("members = [\"plugins/sdk\", \"plugins/spin\"]\n"));
+        // An unsorted list gets the line at its end.
+        let unsorted = before.replace(
+            "mecbench-sdk = { path = \"plugins/sdk\" }\nmecbench-trajectories = { path = \"plugins/trajectories\" }",
+            "mecbench-trajectories = { path = \"plugins/trajectories\" }\nmecbench-sdk = { path = \"plugins/sdk\" }",
+        );
+        let after = edit_cargo_toml(&unsorted, "abc").expect("edits");
+        assert!(after.contains("mecbench-sdk = { path = \"plugins/sdk\" }\nmecbench-abc = { path = \"plugins/abc\" }\n"), "{after}");
     }
 
     #[test]

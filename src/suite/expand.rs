@@ -397,4 +397,140 @@ mod tests {
         assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
         assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
     }
+
+    /// The method names of a suite's grid, or the error's (line, key, message).
+    fn grid(template: &str, learners: &str, schedulers: &str) -> Result<Vec<String>, String> {
+        crate::plugins::linked();
+        let yaml = format!(
+            "name: g\nseeds: [1]\nenv: {{gds: 3, slots: 10}}\ngrid:\n  name: \"{template}\"\n  learner: {learners}\n  scheduler: {schedulers}\n"
+        );
+        match super::super::parse(&yaml, std::path::Path::new("g.yaml")) {
+            Ok(s) => Ok(s.suite.methods.iter().map(|m| m.name.clone()).collect()),
+            Err(e) => Err(e.to_string()),
+        }
+    }
+
+    #[test]
+    fn grid_names_from_plugin_parameters() {
+        // Two SA settings; 0.95 is SA's default cooling (plugins/schedulers/src/sa.rs).
+        let names = grid(
+            "{learner}-sa-{scheduler.cooling}",
+            "[{kind: greedy}]",
+            "[{kind: sa, cooling: 0.9}, {kind: sa}]",
+        );
+        assert_eq!(
+            names.as_deref(),
+            Ok(&[
+                "greedy-tour-sa-0.9".to_string(),
+                "greedy-tour-sa-0.95".into()
+            ][..])
+        );
+        // Nested paths, defaults included: the greedy tour's 10 m/s, a nested plugin as its kind.
+        let names = grid(
+            "{learner.trajectory}@{learner.trajectory.speed_mps}-{scheduler}-{scheduler.init}",
+            "[{kind: greedy}, {kind: greedy, trajectory: {kind: circle, speed_mps: 8}}]",
+            "[{kind: sa, init: fcfs}]",
+        );
+        assert_eq!(
+            names.as_deref(),
+            Ok(&["tour@10.0-sa-fcfs".to_string(), "circle@8.0-sa-fcfs".into()][..])
+        );
+    }
+
+    #[test]
+    fn grid_name_values_of_every_shape() {
+        crate::plugins::linked();
+        let l: Box<dyn Learner> =
+            serde_yaml::from_str("kind: ppo\nlearning_rate: 0.001\nhidden: [32, 16]").unwrap();
+        let s: Box<dyn Scheduler> = serde_yaml::from_str("kind: fcfs").unwrap();
+        let name = |t: &str| grid_name(t, l.as_ref(), s.as_ref(), 0, 0);
+        assert_eq!(
+            name("{learner}-lr{learner.learning_rate}").as_deref(),
+            Ok("ppo-lr0.001")
+        );
+        assert_eq!(name("h{learner.hidden}").as_deref(), Ok("h32,16"));
+        assert_eq!(name("h{learner.hidden.1}").as_deref(), Ok("h16"));
+        assert_eq!(name("{scheduler.kind}}").as_deref(), Ok("fcfs}"));
+        let e = name("h{learner.hidden.2}").unwrap_err();
+        assert!(
+            e.contains("`hidden` of learner `ppo` (grid.learner[0]) is a list of 2 items"),
+            "{e}"
+        );
+        let e = name("{learner.hidden.0.x}").unwrap_err();
+        assert!(
+            e.contains("is a single value (32): it has no parameter `x`"),
+            "{e}"
+        );
+        let e = name("ab{learner").unwrap_err();
+        assert_eq!(e, "the `{` at column 3 of the template has no closing `}`");
+        let e = name("{scheduler.cooling}").unwrap_err();
+        assert_eq!(
+            e,
+            "`{scheduler.cooling}` at column 1 of the template: scheduler `fcfs` \
+             (grid.scheduler[0]) has no parameter `cooling`; its parameters are kind"
+        );
+    }
+
+    #[test]
+    fn grid_name_errors_name_the_line_key_and_the_parameters() {
+        let e = grid("x-{schedular}", "[{kind: greedy}]", "[{kind: sa}]").unwrap_err();
+        assert!(
+            e.starts_with(
+                "g.yaml:5:3: key `grid.name`: unknown placeholder `{schedular}` at column 3"
+            ),
+            "{e}"
+        );
+        let e = grid("{scheduler.colling}", "[{kind: greedy}]", "[{kind: sa}]").unwrap_err();
+        assert!(e.starts_with("g.yaml:5:3: key `grid.name`: "), "{e}");
+        assert!(
+            e.ends_with(
+                "scheduler `sa` (grid.scheduler[0]) has no parameter `colling`; its parameters \
+                 are kind, init, swaps_per_temperature, cooling, max_temperatures, t_min_ratio"
+            ),
+            "{e}"
+        );
+        let e = grid(
+            "{learner.trajectory.radius}",
+            "[{kind: greedy}]",
+            "[{kind: sa}]",
+        )
+        .unwrap_err();
+        assert!(
+            e.ends_with("`trajectory` of learner `greedy` (grid.learner[0]) has no parameter `radius`; its parameters are kind, speed_mps"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn two_grid_members_with_one_name_are_an_error_that_says_what_differs() {
+        let e = grid(
+            "{learner}-{scheduler}",
+            "[{kind: greedy}]",
+            "[{kind: sa, cooling: 0.9}, {kind: sa}]",
+        )
+        .unwrap_err();
+        assert_eq!(
+            e,
+            "g.yaml:5:3: key `grid.name`: grid members learner[0] x scheduler[0] and learner[0] x \
+             scheduler[1] are both named `greedy-tour-sa` (a method name must be unique): put a \
+             placeholder in the template that tells them apart, here `{scheduler.cooling}`"
+        );
+        let e = grid(
+            "{learner}",
+            "[{kind: greedy}, {kind: greedy, trajectory: {kind: tour, speed_mps: 5}}]",
+            "[{kind: fcfs}]",
+        )
+        .unwrap_err();
+        assert!(e.ends_with("here `{learner.trajectory.speed_mps}`"), "{e}");
+        let e = grid(
+            "{learner}",
+            "[{kind: greedy}, {kind: greedy}]",
+            "[{kind: fcfs}]",
+        )
+        .unwrap_err();
+        assert!(
+            e.ends_with("they are the same plugins: list each only once"),
+            "{e}"
+        );
+    }
 }
