@@ -106,22 +106,37 @@ fn a_new_scheduler_builds_without_libtorch_and_the_harness_lists_and_runs_it() {
             "`{line}` missing:\n{out}"
         );
     }
-    // One line added to each edited file, nothing else changed.
-    for (rel, line) in [
-        ("Cargo.toml", "mecbench-demo = { path = \"plugins/demo\" }"),
-        ("Cargo.toml", "mecbench-demo.workspace = true"),
-        ("src/plugins.rs", "use mecbench_demo as _;"),
+    // The lines added to each edited file, nothing else changed.
+    for (rel, added) in [
+        (
+            "Cargo.toml",
+            &[
+                "mecbench-demo = { path = \"plugins/demo\" }",
+                "mecbench-demo.workspace = true",
+            ][..],
+        ),
+        ("src/plugins.rs", &["use mecbench_demo as _;"][..]),
         (
             "tests/registry.rs",
-            "    (PluginKind::Scheduler, \"demo\"),",
+            &["    (PluginKind::Scheduler, \"demo\"),"][..],
         ),
     ] {
         let new = std::fs::read_to_string(repo.join(rel)).expect("read");
         let old = std::fs::read_to_string(root().join(rel)).expect("read");
-        let without: Vec<&str> = new.lines().filter(|l| *l != line).collect();
-        assert!(new.lines().any(|l| l == line), "{rel} lacks `{line}`");
-        let old_lines: Vec<&str> = old.lines().filter(|l| *l != line).collect();
-        assert_eq!(without, old_lines, "{rel} changed beyond `{line}`");
+        assert_eq!(
+            new.lines().count(),
+            old.lines().count() + added.len(),
+            "{rel}"
+        );
+        for line in added {
+            assert!(new.lines().any(|l| l == *line), "{rel} lacks `{line}`");
+        }
+        let kept: Vec<&str> = new.lines().filter(|l| !added.contains(l)).collect();
+        assert_eq!(
+            kept,
+            old.lines().collect::<Vec<_>>(),
+            "{rel} changed beyond its new lines"
+        );
     }
 
     // The crate alone, with no libtorch anywhere: its dependency graph has no torch-sys, and

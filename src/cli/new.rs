@@ -650,7 +650,7 @@ mod tests {
 "##;
 
 const TRAJECTORY_LIB: &str = r##"//! The trajectory `__NAME__`: flies straight to a target point at a fixed ground speed, then
-//! hovers there. A skeleton written by `bench new`: change [`__Type__Plan::next_move`] to your
+//! hovers there. A skeleton written by `bench new`: change `__Type__Plan::next_move` to your
 //! rule, the parameters to yours, and the test to your numbers.
 //!
 //! A plugin crate needs four things, all here or done by `bench new`:
