@@ -131,8 +131,8 @@ const PLACEHOLDERS: &str = "{learner}, {scheduler} (their labels), or {learner.P
                             defaults included, e.g. {scheduler.cooling}, \
                             {learner.trajectory.speed_mps})";
 
-/// The name `template` gives the grid member learner `l` (grid.learner[`i`]) x scheduler `s`
-/// (grid.scheduler[`j`]): see [`GridSpec::name`].
+/// The name `template` gives the grid member learner `l` (`grid.learner[i]`) x scheduler `s`
+/// (`grid.scheduler[j]`): see [`GridSpec::name`].
 pub fn grid_name(
     template: &str,
     l: &dyn Learner,
