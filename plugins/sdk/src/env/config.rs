@@ -558,7 +558,7 @@ impl Departures {
                 action: ActionMode::Velocity,
                 boundary: BoundaryMode::Clip,
                 alpha: AlphaMode::Fraction,
-                min_speed: MinSpeed::Zero,
+                min_speed: MinSpeed::Endurance,
                 gd_positions: true,
                 nearest_gd: true,
                 bits_scale_bits: 5e6,
@@ -641,6 +641,7 @@ mod departure_tests {
         assert_eq!(c.observation.nearest_gd, Some(false));
         assert_eq!(c.observation.bits_scale_bits, Some(20e6));
         assert_eq!(c.observation.bits, Some(BitsFeature::Clip));
+        assert_eq!(c.min_speed, Some(MinSpeed::Zero));
         assert_eq!(c.obs_dim(), 5 + 2 * 10);
     }
 
@@ -650,6 +651,7 @@ mod departure_tests {
         assert_eq!(c.action, Some(ActionMode::Velocity));
         assert_eq!(c.boundary, Some(BoundaryMode::Clip));
         assert_eq!(c.alpha, Some(AlphaMode::Fraction));
+        assert_eq!(c.min_speed, Some(MinSpeed::Endurance));
         assert_eq!(c.obs_dim(), 5 + 4 * 10 + 4);
         // The paper's constants are kept.
         assert_eq!(c.area_m, [1000.0, 1000.0]);
@@ -678,6 +680,11 @@ mod departure_tests {
     #[test]
     fn departures_are_validated() {
         assert!(parse("action: cartesian").is_err());
+        assert!(parse("min_speed: hover").is_err());
+        assert_eq!(
+            parse("preset: learnable\nmin_speed: zero").expect("parses").min_speed_mode(),
+            MinSpeed::Zero
+        );
         assert!(parse("observation: {nearest: true}").is_err());
         assert!(parse("observation: {bits_scale_bits: 0}").is_err());
         assert!(parse("observation: {bits_scale_bits: -5.0e6}").is_err());
