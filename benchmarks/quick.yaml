@@ -1,8 +1,10 @@
 # The paper's comparison at a budget this 2-core machine runs in about nine minutes: the four
-# DRL methods inside the evolutionary framework (EMODRL) and the three greedy baselines, on the
-# paper's environment (N = 10 GDs, T = 300 one-second slots), 3 seeds. Every method of a seed
-# sees the same GD map and the same evaluation episodes, and the suite's hypervolume uses one
-# reference point for all methods (the worst cost of any front plus 10% of the range).
+# DRL methods inside the evolutionary framework (EMODRL), the three greedy baselines, and the
+# greedy tour's front (one point per speed, 8 to 30 m/s), on the paper's environment (N = 10
+# GDs, T = 300 one-second slots), 3 seeds. Every method of a seed sees the same GD map and the
+# same evaluation episodes, and each cell's hypervolume is measured against the cell's feasible
+# box (f1 of serving nothing, the most energy any policy can spend), the same for every method
+# of a seed and independent of which methods run; `hv_fraction` is its share of the box.
 #
 # Budget: N_p = 5 weights; warm-up 4 iterations per task, then 6 generations of 2 iterations:
 # 16 iterations per task, 80 per cell. An iteration is 2,048 environment steps for the
@@ -31,3 +33,4 @@ methods:
   - {name: greedy-random-walk, learner: {kind: greedy, trajectory: {kind: random-walk}}, scheduler: {kind: sa}}
   - {name: greedy-circle, learner: {kind: greedy, trajectory: {kind: circle, radius_m: 300}}, scheduler: {kind: sa}}
   - {name: greedy-spiral, learner: {kind: greedy, trajectory: {kind: spiral, pitch_m: 100, max_radius_m: 400}}, scheduler: {kind: sa}}
+  - {name: greedy-tour, learner: {kind: greedy, trajectory: {kind: tour, speed_mps: [8, 10, 12, 15, 20, 25, 30]}}, scheduler: {kind: sa}}

@@ -139,7 +139,7 @@ fn the_framework_builds_a_front_reproducibly() {
         let ctx = mecbench::suite::build_context(&cell.env, suite.device, &cell.method, 99);
         let mut agent = match cell.method.learner.build(&ctx).expect("build") {
             mecbench::sdk::LearnerInstance::Agent(a) => a,
-            mecbench::sdk::LearnerInstance::Heuristic(_) => panic!("{method} is a learner"),
+            _ => panic!("{method} is a learner"),
         };
         let path = a.dir.join(rec.front[b].policy.as_ref().expect("policy"));
         agent.load(&path).expect("load");

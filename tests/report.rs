@@ -314,6 +314,7 @@ fn records_shaped_like(suite: &mecbench::suite::Suite) -> Vec<CellRecord> {
                 weight: vec![0.5, 0.5],
                 generation: k,
                 policy: None,
+                label: None,
             };
             let mut r = CellRecord {
                 method: c.method.name.clone(),

@@ -355,6 +355,7 @@ pub fn run(
             weight: weight.clone(),
             generation: *generation,
             policy: None,
+            label: None,
         })
         .collect();
     let agents: Vec<Shared> = members.iter().map(|(_, (a, ..))| a.clone()).collect();

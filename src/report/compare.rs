@@ -260,9 +260,8 @@ impl Goal {
         match key {
             "f1_task_s" | "f2_j" | "mean_task_delay_s" | "unfinished" | "penalised_slots"
             | "sparsity" => Goal::Lower,
-            "completed" | "delay_episodes" | "weighted_return" | "hypervolume" | "front_size" => {
-                Goal::Higher
-            }
+            "completed" | "delay_episodes" | "weighted_return" | "hypervolume" | "hv_fraction"
+            | "front_size" => Goal::Higher,
             _ => Goal::Unchecked,
         }
     }

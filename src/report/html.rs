@@ -186,11 +186,11 @@ pub fn render(
         out.push_str("\n</figure>\n");
     }
 
-    out.push_str("<h2>Cells</h2>\n<table>\n<tr><th>method</th><th>seed</th><th>status</th><th>wall (s)</th><th>env steps</th><th>front size</th><th>hypervolume</th><th>error</th></tr>\n");
+    out.push_str("<h2>Cells</h2>\n<table>\n<tr><th>method</th><th>seed</th><th>status</th><th>wall (s)</th><th>env steps</th><th>front size</th><th>hypervolume</th><th>HV fraction</th><th>error</th></tr>\n");
     for r in records {
         let ok = r.status == CellStatus::Ok;
         out.push_str(&format!(
-            "<tr{}><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            "<tr{}><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             if ok { "" } else { " class=\"failed\"" },
             escape(&r.method),
             r.seed,
@@ -199,6 +199,7 @@ pub fn render(
             r.env_steps,
             r.front.len(),
             r.hypervolume.map_or("-".into(), |h| format!("{h:.4e}")),
+            r.hv_fraction.map_or("-".into(), |h| format!("{h:.4}")),
             escape(r.error.as_deref().unwrap_or(""))
         ));
     }

@@ -100,6 +100,12 @@ pub const METRICS: &[Metric] = &[
         get: |r| r.hypervolume,
     },
     Metric {
+        key: "hv_fraction",
+        header: "hypervolume fraction of the feasible box",
+        decimals: 4,
+        get: |r| r.hv_fraction,
+    },
+    Metric {
         key: "sparsity",
         header: "sparsity",
         decimals: 4,

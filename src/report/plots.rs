@@ -404,6 +404,15 @@ fn fronts(suite: &Suite, gs: &[Group], uav: bool) -> Result<Option<Figure>, Plot
                     .map(|(x, y)| (x, y * y_scale))
                     .collect();
                 if greedy {
+                    // A heuristic front (one point per listed value) is a line through its
+                    // points in the order of the values, like an interpolated front.
+                    if pts.len() > 1 {
+                        ch.draw_series(LineSeries::new(
+                            pts.clone(),
+                            g.color.mix(0.6).stroke_width(2),
+                        ))
+                        .map_err(de)?;
+                    }
                     ch.draw_series(
                         pts.iter()
                             .map(|&p| TriangleMarker::new(p, 8, g.color.filled())),
@@ -432,8 +441,11 @@ fn fronts(suite: &Suite, gs: &[Group], uav: bool) -> Result<Option<Figure>, Plot
                 entries.push((g.name.to_string(), g.color, sw));
             }
         }
+        let fronts = |g: &Group| g.records.iter().any(|r| r.balanced.is_some());
         if gs.iter().any(|g| g.is_framework()) {
             entries.push(("interpolated front".into(), INK, Swatch::Line));
+        }
+        if gs.iter().any(fronts) {
             entries.push(("balanced policy".into(), INK, Swatch::Ring));
         }
         legend(&side, "method", &entries)?;
@@ -444,8 +456,8 @@ fn fronts(suite: &Suite, gs: &[Group], uav: bool) -> Result<Option<Figure>, Plot
         title: "Pareto fronts".into(),
         caption: "Every seed's external Pareto archive (EP, dots) with its interpolated front \
                   (lines, one per k-means cluster) for the framework methods, and the single \
-                  (f1, f2) point of each greedy method (triangles); rings mark the balanced \
-                  policies. Lower-left is better on both objectives."
+                  (f1, f2) point of each greedy method (triangles; a greedy front, one point per listed \
+                  trajectory value, is a line of triangles); rings mark the balanced policies. Lower-left is better on both objectives."
             .into(),
         svg,
         panels,
@@ -1056,6 +1068,7 @@ mod tests {
                 weight: vec![],
                 generation: 0,
                 policy: None,
+                label: None,
             }],
             ..failed
         };

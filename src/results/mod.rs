@@ -70,6 +70,10 @@ pub struct FrontMember {
     /// Where its policy was saved, relative to the results directory.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy: Option<String>,
+    /// The member's value of a heuristic front (`speed_mps = 10`); absent for EP members and
+    /// single policies.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
 }
 
 /// One generation's record: the convergence curves are these, generation by generation.
@@ -81,7 +85,7 @@ pub struct GenerationRecord {
     pub front: Vec<Vec<f64>>,
     /// Per task i: w_i . F of the policy trained for it in this generation (lower is better).
     pub best_weighted_cost: Vec<f64>,
-    /// Hypervolume of EP (against the suite's reference point once the run ends).
+    /// Hypervolume of EP (against the cell's reference point once the run ends).
     pub hypervolume: f64,
     /// Sparsity of EP.
     pub sparsity: f64,
@@ -222,7 +226,8 @@ pub struct CellRecord {
     #[serde(default)]
     pub trajectory: Vec<[f64; 2]>,
     /// The cell's Pareto front (costs F, minimised): EP of the framework for learning methods,
-    /// the one point (f1, f2) of a greedy method (UAV-MEC), empty otherwise.
+    /// one labelled point per value of a greedy front, the one point (f1, f2) of a single
+    /// greedy method (UAV-MEC), empty otherwise.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub front: Vec<FrontMember>,
     /// The interpolated front: one polyline per k-means cluster of EP.
@@ -231,13 +236,24 @@ pub struct CellRecord {
     /// The k-means cluster of each front member.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub clusters: Vec<usize>,
-    /// Index into `front` of the balanced policy; `objectives`, `returns` and `trajectory`
-    /// are then the balanced policy's.
+    /// Index into `front` of the balanced policy (framework and greedy fronts: the member
+    /// nearest the ideal point after min-max normalisation, `mecbench_pareto::balanced`);
+    /// `objectives`, `episodes`, `returns` and `trajectory` are then the balanced policy's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub balanced: Option<usize>,
-    /// Hypervolume of `front` against the suite's shared reference point.
+    /// Hypervolume of `front` against `reference_point` ([`mod@reference`]: the cell's
+    /// `feasible_box` for UAV-MEC).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hypervolume: Option<f64>,
+    /// `hypervolume` over the volume of the box `[0, reference_point]`, in [0, 1] (UAV-MEC
+    /// only: costs are non-negative there).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hv_fraction: Option<f64>,
+    /// The feasible box `[f1_box, f2_box]` of a UAV-MEC cell (`mecbench_sdk::env::feasible_box`):
+    /// f1 of serving nothing on the cell's evaluation episodes, and the most energy any policy
+    /// can spend. Absent for other environments, `drain: true` and records written before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feasible_box: Option<[f64; 2]>,
     /// Sparsity of `front`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sparsity: Option<f64>,

@@ -19,11 +19,13 @@ use crate::results::{
     Source, Summary,
 };
 use crate::suite::{build_context, Cell, LoadedSuite, MethodSpec, Shard, Suite};
-use mecbench_sdk::env::EnvKind;
+use mecbench_sdk::env::{feasible_box, EnvKind};
 use mecbench_sdk::mo::{Pendulum, UavMecMoEnv};
 use mecbench_sdk::rng::stream_rng;
 use mecbench_sdk::EnvConfig;
-use mecbench_sdk::{derive_seed, Agent, EnvFactory, LearnerInstance, MoEnv, UavMecEnv, VecEnv};
+use mecbench_sdk::{
+    derive_seed, Agent, EnvFactory, HeuristicPolicy, LearnerInstance, MoEnv, UavMecEnv, VecEnv,
+};
 use rayon::prelude::*;
 use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
@@ -155,6 +157,8 @@ struct CellResult {
     train_iterations: usize,
     train_curve: Vec<Option<f64>>,
     emo: Option<EmoPart>,
+    /// A heuristic front's members and the index of its balanced member.
+    heuristic_front: Option<(Vec<FrontMember>, usize)>,
 }
 
 /// The framework's part of a cell's result.
@@ -188,7 +192,9 @@ impl EmoHooks for CellHooks<'_> {
             .map_err(|e| e.to_string())?
         {
             LearnerInstance::Agent(a) => Ok(a),
-            LearnerInstance::Heuristic(_) => Err("a heuristic learner has no framework".into()),
+            LearnerInstance::Heuristic(_) | LearnerInstance::HeuristicFront(_) => {
+                Err("a heuristic learner has no framework".into())
+            }
         }
     }
 
@@ -380,40 +386,9 @@ fn run_cell(
     let n_eval = suite.framework.eval_episodes;
     match instance {
         LearnerInstance::Heuristic(mut policy) => {
-            let map_seed = derive_seed(cell.seed, "map", 0);
-            let mut env = UavMecEnv::new(&cell.env, map_seed, cell.method.scheduler.clone());
-            let mut r = CellResult::default();
-            let mut returns = Vec::new();
-            for e in 0..n_eval {
-                bar.set_message(format!(
-                    "{} seed {}: episode {}/{}",
-                    cell.method.name,
-                    cell.seed,
-                    e + 1,
-                    n_eval
-                ));
-                env.set_record_path(e == 0);
-                env.reset(derive_seed(cell.seed, "eval", e as u64));
-                policy.begin_episode(&env).map_err(|e| e.to_string())?;
-                let mut rng = stream_rng(cell.seed, "policy", e as u64);
-                while !env.is_done() {
-                    let c = policy.control(&env, &mut rng);
-                    env.step_direct(c).map_err(|e| e.to_string())?;
-                    r.env_steps += 1;
-                }
-                if e == 0 {
-                    r.trajectory = env.path().iter().map(|p| [p.x, p.y]).collect();
-                }
-                returns.push(env.stats().reward_sum.to_vec());
-                r.episodes.push(env.stats().clone());
-            }
-            r.returns = Evaluation {
-                returns,
-                ..Default::default()
-            }
-            .mean_return();
-            Ok(r)
+            evaluate_heuristic(cell, n_eval, policy.as_mut(), bar, None)
         }
+        LearnerInstance::HeuristicFront(policies) => heuristic_front(cell, n_eval, policies, bar),
         LearnerInstance::Agent(_) if cell.method.weight.is_none() => {
             run_framework(suite, cell, bar, policy_dir)
         }
@@ -453,9 +428,91 @@ fn run_cell(
                 trajectory: after.trajectory,
                 episodes: after.episodes,
                 emo: None,
+                heuristic_front: None,
             })
         }
     }
+}
+
+/// Evaluates a heuristic policy on `n_eval` episodes on the seed's GD map (the evaluation
+/// episodes every method of the seed sees); `label` names the member of a front in progress.
+fn evaluate_heuristic(
+    cell: &Cell,
+    n_eval: usize,
+    policy: &mut dyn HeuristicPolicy,
+    bar: &CellBar<'_>,
+    label: Option<&str>,
+) -> Result<CellResult, String> {
+    let map_seed = derive_seed(cell.seed, "map", 0);
+    let mut env = UavMecEnv::new(&cell.env, map_seed, cell.method.scheduler.clone());
+    let mut r = CellResult::default();
+    let mut returns = Vec::new();
+    let member = label.map_or(String::new(), |l| format!(" ({l})"));
+    for e in 0..n_eval {
+        bar.set_message(format!(
+            "{}{member} seed {}: episode {}/{}",
+            cell.method.name,
+            cell.seed,
+            e + 1,
+            n_eval
+        ));
+        env.set_record_path(e == 0);
+        env.reset(derive_seed(cell.seed, "eval", e as u64));
+        policy.begin_episode(&env).map_err(|e| e.to_string())?;
+        let mut rng = stream_rng(cell.seed, "policy", e as u64);
+        while !env.is_done() {
+            let c = policy.control(&env, &mut rng);
+            env.step_direct(c).map_err(|e| e.to_string())?;
+            r.env_steps += 1;
+        }
+        if e == 0 {
+            r.trajectory = env.path().iter().map(|p| [p.x, p.y]).collect();
+        }
+        returns.push(env.stats().reward_sum.to_vec());
+        r.episodes.push(env.stats().clone());
+    }
+    r.returns = Evaluation {
+        returns,
+        ..Default::default()
+    }
+    .mean_return();
+    Ok(r)
+}
+
+/// Evaluates every policy of a heuristic front as [`evaluate_heuristic`] does one (each from
+/// the same per-episode policy streams, so a member's objectives are those of the same
+/// trajectory run as a single greedy method). The cell's objectives, episodes, returns and
+/// trajectory are then the balanced member's: the one nearest the ideal point after min-max
+/// normalisation, the rule the framework applies to EP (`mecbench_pareto::balanced`).
+fn heuristic_front(
+    cell: &Cell,
+    n_eval: usize,
+    policies: Vec<(String, Box<dyn HeuristicPolicy>)>,
+    bar: &CellBar<'_>,
+) -> Result<CellResult, String> {
+    let weight = cell.method.weight_for(cell.env.num_objectives());
+    let mut results = Vec::with_capacity(policies.len());
+    let mut members = Vec::with_capacity(policies.len());
+    for (label, mut policy) in policies {
+        let r = evaluate_heuristic(cell, n_eval, policy.as_mut(), bar, Some(&label))?;
+        let o = Objectives::mean_of(&r.episodes);
+        members.push(FrontMember {
+            objectives: vec![o.f1_task_s, o.f2_j],
+            returns: r.returns.clone(),
+            weight: weight.clone(),
+            generation: 0,
+            policy: None,
+            label: Some(label),
+        });
+        results.push(r);
+    }
+    let points: Vec<Vec<f64>> = members.iter().map(|m| m.objectives.clone()).collect();
+    let balanced = mecbench_pareto::balanced(&points).unwrap_or(0);
+    let env_steps = results.iter().map(|r| r.env_steps).sum();
+    let mut r = results.swap_remove(balanced);
+    r.env_steps = env_steps;
+    r.heuristic_front = Some((members, balanced));
+    Ok(r)
 }
 
 /// Runs a learning method without a fixed weight through the framework; the cell's
@@ -502,6 +559,7 @@ fn run_framework(
             balanced: out.balanced,
             generations: out.generations,
         }),
+        heuristic_front: None,
     })
 }
 
@@ -548,6 +606,8 @@ fn execute(suite: &Suite, cell: &Cell, bar: &CellBar<'_>, policy_dir: Option<&Pa
         clusters: Vec::new(),
         balanced: None,
         hypervolume: None,
+        hv_fraction: None,
+        feasible_box: None,
         sparsity: None,
         reference_point: Vec::new(),
         generations: Vec::new(),
@@ -555,6 +615,7 @@ fn execute(suite: &Suite, cell: &Cell, bar: &CellBar<'_>, policy_dir: Option<&Pa
     match result {
         Ok(mut r) => {
             let objectives = (!r.episodes.is_empty()).then(|| Objectives::mean_of(&r.episodes));
+            let heuristic = r.heuristic_front.take();
             let (front, interpolated_front, clusters, balanced, generations) = match r.emo.take() {
                 Some(e) => (
                     e.front,
@@ -563,6 +624,10 @@ fn execute(suite: &Suite, cell: &Cell, bar: &CellBar<'_>, policy_dir: Option<&Pa
                     Some(e.balanced),
                     e.generations,
                 ),
+                None if heuristic.is_some() => {
+                    let (members, b) = heuristic.unwrap_or_default();
+                    (members, Vec::new(), Vec::new(), Some(b), Vec::new())
+                }
                 // A single policy is a front of one point.
                 None => (
                     objectives
@@ -573,6 +638,7 @@ fn execute(suite: &Suite, cell: &Cell, bar: &CellBar<'_>, policy_dir: Option<&Pa
                             weight: weight.clone(),
                             generation: 0,
                             policy: None,
+                            label: None,
                         })
                         .into_iter()
                         .collect(),
@@ -582,12 +648,23 @@ fn execute(suite: &Suite, cell: &Cell, bar: &CellBar<'_>, policy_dir: Option<&Pa
                     Vec::new(),
                 ),
             };
+            // The box of the cell's evaluation episodes (UAV-MEC without drain only).
+            let seeds: Vec<u64> = (0..suite.framework.eval_episodes)
+                .map(|e| derive_seed(cell.seed, "eval", e as u64))
+                .collect();
+            let feasible_box = feasible_box(
+                &cell.env,
+                derive_seed(cell.seed, "map", 0),
+                &seeds,
+                cell.method.scheduler.clone(),
+            );
             CellRecord {
                 front,
                 interpolated_front,
                 clusters,
                 balanced,
                 generations,
+                feasible_box,
                 ..ok_record(base, r, objectives, &weight, wall_s)
             }
         }

@@ -479,6 +479,31 @@ fn dry_check(suite: &Suite) -> Result<(), (usize, String)> {
                 sim.reset(0);
                 p.begin_episode(&sim).map_err(|e| (i, e.to_string()))?
             }
+            LearnerInstance::HeuristicFront(policies) => {
+                if env.kind != EnvKind::UavMec {
+                    return Err((
+                        i,
+                        format!(
+                            "learner `{}` flies the UAV: it needs `env: {{kind: uav-mec}}`",
+                            m.learner.typetag_name()
+                        ),
+                    ));
+                }
+                if m.weight.is_some() {
+                    return Err((
+                        i,
+                        "a greedy method whose trajectory lists values is a front: it takes no \
+                         `weight`"
+                            .into(),
+                    ));
+                }
+                let mut sim = UavMecEnv::new(env, 0, m.scheduler.clone());
+                sim.reset(0);
+                for (label, mut p) in policies {
+                    p.begin_episode(&sim)
+                        .map_err(|e| (i, format!("{label}: {e}")))?;
+                }
+            }
             LearnerInstance::Agent(_) => {}
         }
     }

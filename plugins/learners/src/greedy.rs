@@ -1,28 +1,191 @@
 //! `greedy`: the paper's greedy baselines: fly a fixed trajectory, serve the nearest GD.
+//!
+//! One parameter of the trajectory may list values (`trajectory: {kind: tour, speed_mps: [8,
+//! 10, 12]}`): the method is then a heuristic *front*, one policy per value
+//! ([`LearnerInstance::HeuristicFront`]), each evaluated like a single greedy method.
 
 use mecbench_sdk::{
     DirectControl, HeuristicPolicy, Learner, LearnerInstance, PluginError, SimRng, Trajectory,
     TrajectoryPlan, UavMecEnv,
 };
 use mecbench_trajectories::Tour;
-use serde::{Deserialize, Serialize};
+use serde::de::Error as _;
+use serde::ser::Error as _;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde_yaml::Value;
 use std::sync::Arc;
 
 /// The greedy baselines: fly `trajectory` and, every slot, let the nearest eligible GD (a
 /// task waiting, inside the coverage disc) upload alone: the paper's "prioritise the nearest
 /// GDs". Its label is `greedy-<trajectory tag>`, e.g. `greedy-circle`.
+///
+/// When one parameter of `trajectory` lists values (see [`TrajectorySpec`]) it builds a
+/// [`LearnerInstance::HeuristicFront`]: one policy per value, labelled `<key> = <value>`.
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Greedy {
-    /// The flight rule.
-    pub trajectory: Arc<dyn Trajectory>,
+    /// The flight rule: one trajectory, or one per value of a listed parameter.
+    pub trajectory: TrajectorySpec,
 }
 
 impl Default for Greedy {
     fn default() -> Self {
         Greedy {
-            trajectory: Arc::new(Tour::default()),
+            trajectory: TrajectorySpec::single(Arc::new(Tour::default())),
         }
+    }
+}
+
+/// A greedy method's trajectory as written: a trajectory mapping (`{kind: circle, radius_m:
+/// 200}`), or one whose parameter `key` holds a list of values (`{kind: tour, speed_mps: [8, 10,
+/// 12]}`), which stands for one trajectory per value, each deserialised (and so validated) on
+/// its own.
+///
+/// A parameter holds a list of values when its value is a YAML sequence that is not itself a
+/// value of the parameter (`centre_m: [500, 500]` is one centre; `centre_m: [[400, 400], [500,
+/// 500]]` are two). At most one parameter may list values, and the list may not be empty.
+/// Serialised, it gives back the mapping with its defaults filled in and the list as written.
+#[derive(Clone, Debug)]
+pub struct TrajectorySpec {
+    /// One trajectory per value, in the order written (one for a plain mapping).
+    members: Vec<Arc<dyn Trajectory>>,
+    /// The listed parameter and its values as written; `None` for a plain mapping.
+    sweep: Option<(String, Vec<Value>)>,
+}
+
+impl TrajectorySpec {
+    /// A plain trajectory (no list).
+    pub fn single(trajectory: Arc<dyn Trajectory>) -> Self {
+        TrajectorySpec {
+            members: vec![trajectory],
+            sweep: None,
+        }
+    }
+
+    /// Whether a parameter lists values (the method is a front).
+    pub fn is_front(&self) -> bool {
+        self.sweep.is_some()
+    }
+
+    /// The first trajectory: the only one of a plain mapping.
+    pub fn first(&self) -> &Arc<dyn Trajectory> {
+        &self.members[0]
+    }
+
+    /// Every trajectory with its label: `<key> = <value>` (the value as JSON, e.g.
+    /// `speed_mps = 10`) for a list, the trajectory's tag for a plain mapping.
+    pub fn members(&self) -> Vec<(String, Arc<dyn Trajectory>)> {
+        match &self.sweep {
+            None => vec![(
+                self.members[0].typetag_name().to_string(),
+                self.members[0].clone(),
+            )],
+            Some((key, values)) => values
+                .iter()
+                .zip(&self.members)
+                .map(|(v, t)| (format!("{key} = {}", value_text(v)), t.clone()))
+                .collect(),
+        }
+    }
+
+    /// Reads a trajectory mapping, finding its list of values if it has one; the message
+    /// names the parameter (and the value) that failed.
+    pub fn from_value(v: Value) -> Result<Self, String> {
+        let Value::Mapping(map) = &v else {
+            return parse(v).map(TrajectorySpec::single);
+        };
+        let kind = map.get("kind").cloned();
+        let lists: Vec<&str> = map
+            .iter()
+            .filter_map(|(k, val)| match (k, val) {
+                (Value::String(k), Value::Sequence(_))
+                    if k != "kind" && !is_one_value(kind.as_ref(), k, val) =>
+                {
+                    Some(k.as_str())
+                }
+                _ => None,
+            })
+            .collect();
+        let key = match lists.as_slice() {
+            [] => return parse(v).map(TrajectorySpec::single),
+            [key] => key.to_string(),
+            [a, b, ..] => {
+                return Err(format!(
+                    "`{a}` and `{b}` both list values: a greedy front varies one trajectory \
+                     parameter"
+                ))
+            }
+        };
+        let Some(Value::Sequence(values)) = map.get(key.as_str()) else {
+            return Err(format!("`{key}` lost its list"));
+        };
+        if values.is_empty() {
+            return Err(format!("`{key}` is an empty list: give at least one value"));
+        }
+        let n = values.len();
+        let mut members = Vec::with_capacity(n);
+        for (i, x) in values.iter().enumerate() {
+            let mut m = map.clone();
+            m.insert(Value::String(key.clone()), x.clone());
+            let t = parse(Value::Mapping(m))
+                .map_err(|e| format!("{key} = {} (value {} of {n}): {e}", value_text(x), i + 1))?;
+            members.push(t);
+        }
+        Ok(TrajectorySpec {
+            members,
+            sweep: Some((key, values.clone())),
+        })
+    }
+}
+
+/// Whether `{kind, key: value}` alone is a trajectory: then `value` is one value of `key` (a
+/// centre `[x, y]`), not a list of values.
+fn is_one_value(kind: Option<&Value>, key: &str, value: &Value) -> bool {
+    let mut probe = serde_yaml::Mapping::new();
+    if let Some(k) = kind {
+        probe.insert(Value::String("kind".into()), k.clone());
+    }
+    probe.insert(Value::String(key.into()), value.clone());
+    parse(Value::Mapping(probe)).is_ok()
+}
+
+/// One trajectory from its mapping; the message ends with the parameter that failed.
+fn parse(v: Value) -> Result<Arc<dyn Trajectory>, String> {
+    serde_path_to_error::deserialize::<_, Arc<dyn Trajectory>>(v).map_err(|e| {
+        let path = e.path().to_string();
+        let msg = e.into_inner().to_string();
+        if path == "." || msg.contains(&path) {
+            msg
+        } else {
+            format!("{msg} (at `{path}`)")
+        }
+    })
+}
+
+/// A listed value as a label shows it (JSON: `10`, `12.5`, `[400,400]`).
+fn value_text(v: &Value) -> String {
+    serde_json::to_string(v).unwrap_or_else(|_| format!("{v:?}"))
+}
+
+impl Serialize for TrajectorySpec {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match &self.sweep {
+            None => self.members[0].serialize(s),
+            Some((key, values)) => {
+                let mut v = serde_yaml::to_value(&self.members[0]).map_err(S::Error::custom)?;
+                if let Value::Mapping(m) = &mut v {
+                    m.insert(Value::String(key.clone()), Value::Sequence(values.clone()));
+                }
+                v.serialize(s)
+            }
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for TrajectorySpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = Value::deserialize(d)?;
+        TrajectorySpec::from_value(v).map_err(D::Error::custom)
     }
 }
 
@@ -32,20 +195,34 @@ mecbench_sdk::register_plugin! {
     config: Greedy,
     summary: "fly a fixed trajectory, serve the nearest eligible GD each slot (no learning)",
     params: [
-        "trajectory" => "the flight rule, a trajectory plugin ({kind: tour} by default; speeds in m/s)",
+        "trajectory" => "the flight rule, a trajectory plugin ({kind: tour} by default; speeds in m/s); one parameter may list values ({kind: tour, speed_mps: [8, 10, 12]}): a front, one policy per value",
     ],
 }
 
 #[typetag::serde(name = "greedy")]
 impl Learner for Greedy {
     fn build(&self, _ctx: &mecbench_sdk::BuildContext) -> Result<LearnerInstance, PluginError> {
-        Ok(LearnerInstance::Heuristic(Box::new(GreedyPolicy::new(
-            self.trajectory.clone(),
-        ))))
+        if !self.trajectory.is_front() {
+            return Ok(LearnerInstance::Heuristic(Box::new(GreedyPolicy::new(
+                self.trajectory.first().clone(),
+            ))));
+        }
+        Ok(LearnerInstance::HeuristicFront(
+            self.trajectory
+                .members()
+                .into_iter()
+                .map(|(label, t)| {
+                    (
+                        label,
+                        Box::new(GreedyPolicy::new(t)) as Box<dyn HeuristicPolicy>,
+                    )
+                })
+                .collect(),
+        ))
     }
 
     fn label(&self) -> String {
-        format!("greedy-{}", self.trajectory.typetag_name())
+        format!("greedy-{}", self.trajectory.first().typetag_name())
     }
 }
 
@@ -195,6 +372,42 @@ mod tests {
             completed["tour"] > completed["circle"],
             "greedy-tour should complete more tasks than greedy-circle: {completed:?}"
         );
+    }
+
+    #[test]
+    fn a_listed_parameter_makes_a_front() {
+        let l = learner("kind: greedy\ntrajectory: {kind: tour, speed_mps: [5, 10.5]}");
+        assert_eq!(l.label(), "greedy-tour");
+        match l.build(&ctx()) {
+            Ok(LearnerInstance::HeuristicFront(v)) => {
+                let labels: Vec<&str> = v.iter().map(|(l, _)| l.as_str()).collect();
+                assert_eq!(labels, ["speed_mps = 5", "speed_mps = 10.5"]);
+            }
+            other => panic!("expected a front, got {other:?}"),
+        }
+        let err = |yaml: &str| {
+            serde_yaml::from_str::<Box<dyn Learner>>(yaml)
+                .expect_err("an error")
+                .to_string()
+        };
+        let e = err("kind: greedy\ntrajectory: {kind: circle, radius_m: [100], speed_mps: [5]}");
+        assert!(
+            e.contains(
+                "`radius_m` and `speed_mps` both list values: a greedy front varies one \
+                 trajectory parameter"
+            ),
+            "{e}"
+        );
+        let e = err("kind: greedy\ntrajectory: {kind: tour, speed_mps: []}");
+        assert!(
+            e.contains("`speed_mps` is an empty list: give at least one value"),
+            "{e}"
+        );
+        let e = err("kind: greedy\ntrajectory: {kind: tour, speed_mps: [5, 0]}");
+        assert!(e.contains("speed_mps = 0 (value 2 of 2): "), "{e}");
+        // A scalar trajectory's error still names the parameter.
+        let e = err("kind: greedy\ntrajectory: {kind: circle, radius_m: -5}");
+        assert!(e.contains("radius_m"), "{e}");
     }
 
     #[test]

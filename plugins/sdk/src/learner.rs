@@ -24,6 +24,11 @@ pub struct DirectControl {
 pub enum LearnerInstance {
     /// A fixed rule that never learns (the greedy baselines).
     Heuristic(Box<dyn HeuristicPolicy>),
+    /// A front of fixed rules: one policy per value of one parameter (a greedy method whose
+    /// trajectory lists values, e.g. `speed_mps: [5, 10, 20]`), each with its label
+    /// (`speed_mps = 10`), in the order written. The harness evaluates each on the cell's
+    /// evaluation episodes and records them as the cell's front.
+    HeuristicFront(Vec<(String, Box<dyn HeuristicPolicy>)>),
     /// A trainable multi-objective agent (PPO, TDL, SAC, TD3).
     Agent(Box<dyn Agent>),
 }
@@ -32,6 +37,9 @@ impl Debug for LearnerInstance {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             LearnerInstance::Heuristic(_) => f.write_str("LearnerInstance::Heuristic"),
+            LearnerInstance::HeuristicFront(v) => {
+                write!(f, "LearnerInstance::HeuristicFront({} policies)", v.len())
+            }
             LearnerInstance::Agent(_) => f.write_str("LearnerInstance::Agent"),
         }
     }

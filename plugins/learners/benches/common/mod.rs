@@ -21,7 +21,7 @@ pub fn agent(learner: &dyn Learner, obs_dim: usize) -> Box<dyn Agent> {
     };
     match learner.build(&ctx).expect("build") {
         LearnerInstance::Agent(a) => a,
-        LearnerInstance::Heuristic(_) => panic!("not an agent"),
+        _ => panic!("not an agent"),
     }
 }
 
