@@ -96,10 +96,13 @@ fn the_framework_builds_a_front_reproducibly() {
             check_framework_record(r, &tmp.path().join("a"));
         }
     }
-    // One reference point for the whole suite.
-    let reference = &a.records[0].reference_point;
-    assert_eq!(reference.len(), 2);
-    assert!(a.records.iter().all(|r| &r.reference_point == reference));
+    // One reference point per seed: the seed's feasible box, shared by all its methods.
+    for r in &a.records {
+        let bx = r.feasible_box.expect("a UAV-MEC cell has a box");
+        assert_eq!(r.reference_point, bx.to_vec(), "{}", r.method);
+        let first = a.records.iter().find(|x| x.seed == r.seed).expect("seed");
+        assert_eq!(first.feasible_box, Some(bx), "{}", r.method);
+    }
     // Same seed, same fronts and curves, in parallel or not (wall times aside).
     for (x, y) in a.records.iter().zip(&b.records) {
         assert_eq!(x.front, y.front, "{}", x.method);

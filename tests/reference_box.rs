@@ -78,6 +78,9 @@ fn hypervolume_and_fraction_against_the_box_hand_worked() {
     assert_eq!(back.hv_fraction, None);
 }
 
+/// A record's hypervolume, its fraction and its box.
+type Measured = (Option<f64>, Option<f64>, Option<[f64; 2]>);
+
 const TINY: &str = "name: drop
 seeds: [1, 2]
 env: {gds: 3, slots: 30}
@@ -97,7 +100,7 @@ fn dropping_a_method_leaves_the_others_hypervolume_alone() {
         .collect::<Vec<_>>()
         .join("\n");
     let one = run_suite(&one_yaml, &tmp.path().join("one"), 2);
-    let circle = |recs: &[CellRecord]| -> Vec<(Option<f64>, Option<f64>, Option<[f64; 2]>)> {
+    let circle = |recs: &[CellRecord]| -> Vec<Measured> {
         recs.iter()
             .filter(|r| r.method == "circle")
             .map(|r| (r.hypervolume, r.hv_fraction, r.feasible_box))

@@ -615,39 +615,39 @@ fn execute(suite: &Suite, cell: &Cell, bar: &CellBar<'_>, policy_dir: Option<&Pa
     match result {
         Ok(mut r) => {
             let objectives = (!r.episodes.is_empty()).then(|| Objectives::mean_of(&r.episodes));
-            let heuristic = r.heuristic_front.take();
-            let (front, interpolated_front, clusters, balanced, generations) = match r.emo.take() {
-                Some(e) => (
-                    e.front,
-                    e.interpolated,
-                    e.clusters,
-                    Some(e.balanced),
-                    e.generations,
-                ),
-                None if heuristic.is_some() => {
-                    let (members, b) = heuristic.unwrap_or_default();
-                    (members, Vec::new(), Vec::new(), Some(b), Vec::new())
-                }
-                // A single policy is a front of one point.
-                None => (
-                    objectives
-                        .as_ref()
-                        .map(|o| FrontMember {
-                            objectives: vec![o.f1_task_s, o.f2_j],
-                            returns: r.returns.clone(),
-                            weight: weight.clone(),
-                            generation: 0,
-                            policy: None,
-                            label: None,
-                        })
-                        .into_iter()
-                        .collect(),
-                    Vec::new(),
-                    Vec::new(),
-                    None,
-                    Vec::new(),
-                ),
-            };
+            let (front, interpolated_front, clusters, balanced, generations) =
+                match (r.emo.take(), r.heuristic_front.take()) {
+                    (Some(e), _) => (
+                        e.front,
+                        e.interpolated,
+                        e.clusters,
+                        Some(e.balanced),
+                        e.generations,
+                    ),
+                    // A heuristic front: its members, the balanced one marked.
+                    (None, Some((members, b))) => {
+                        (members, Vec::new(), Vec::new(), Some(b), Vec::new())
+                    }
+                    // A single policy is a front of one point.
+                    (None, None) => (
+                        objectives
+                            .as_ref()
+                            .map(|o| FrontMember {
+                                objectives: vec![o.f1_task_s, o.f2_j],
+                                returns: r.returns.clone(),
+                                weight: weight.clone(),
+                                generation: 0,
+                                policy: None,
+                                label: None,
+                            })
+                            .into_iter()
+                            .collect(),
+                        Vec::new(),
+                        Vec::new(),
+                        None,
+                        Vec::new(),
+                    ),
+                };
             // The box of the cell's evaluation episodes (UAV-MEC without drain only).
             let seeds: Vec<u64> = (0..suite.framework.eval_episodes)
                 .map(|e| derive_seed(cell.seed, "eval", e as u64))
