@@ -68,7 +68,7 @@ pub fn estimate(suite: &Suite) -> Workload {
             EnvKind::UavMec => (env.slots as f64, env.gds as f64),
             EnvKind::Pendulum => (PENDULUM_STEPS as f64, 0.0),
         };
-        let steps = seeds * episodes * slots;
+        let steps = seeds * episodes * slots * m.learner.evaluated_policies() as f64;
         w.eval_steps += steps;
         cpu_s += steps * (STEP_S + STEP_PER_GD_S * gds);
         let path = slots * BYTES_PER_PATH_SLOT;

@@ -224,6 +224,10 @@ impl Learner for Greedy {
     fn label(&self) -> String {
         format!("greedy-{}", self.trajectory.first().typetag_name())
     }
+
+    fn evaluated_policies(&self) -> usize {
+        self.trajectory.members.len()
+    }
 }
 
 /// The policy [`Greedy`] builds: the trajectory's move plus the nearest eligible GD.
@@ -378,6 +382,8 @@ mod tests {
     fn a_listed_parameter_makes_a_front() {
         let l = learner("kind: greedy\ntrajectory: {kind: tour, speed_mps: [5, 10.5]}");
         assert_eq!(l.label(), "greedy-tour");
+        assert_eq!(l.evaluated_policies(), 2);
+        assert_eq!(learner("kind: greedy").evaluated_policies(), 1);
         match l.build(&ctx()) {
             Ok(LearnerInstance::HeuristicFront(v)) => {
                 let labels: Vec<&str> = v.iter().map(|(l, _)| l.as_str()).collect();

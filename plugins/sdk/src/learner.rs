@@ -114,6 +114,12 @@ pub trait Learner: Send + Sync + Debug {
     fn label(&self) -> String {
         self.typetag_name().to_string()
     }
+
+    /// How many policies a cell of it evaluates: 1, or the members of the
+    /// [`LearnerInstance::HeuristicFront`] it builds (for the suite's work estimate).
+    fn evaluated_policies(&self) -> usize {
+        1
+    }
 }
 
 /// A fixed control rule that sees the whole simulator state.
