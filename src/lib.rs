@@ -11,7 +11,7 @@
 //!
 //! * [`suite`]: the suite file: model, parse, validate, expand into cells, shards.
 //! * [`results`]: a results directory: its file names, records, summary, provenance, shard
-//!   file, the record-selection rule and the shared reference point.
+//!   file, the record-selection rule and the hypervolume references.
 //! * [`framework`]: the evolutionary multi-objective framework (EMODRL).
 //! * [`report`]: the summary, one exporter per format, figures, the HTML page, `compare`.
 //! * [`run`]: the pool that runs the cells, emitting events to a reporter.

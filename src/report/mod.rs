@@ -101,7 +101,7 @@ pub const METRICS: &[Metric] = &[
     },
     Metric {
         key: "hv_fraction",
-        header: "hypervolume fraction of the feasible box",
+        header: "HV fraction of the box",
         decimals: 4,
         get: |r| r.hv_fraction,
     },

@@ -457,7 +457,8 @@ fn fronts(suite: &Suite, gs: &[Group], uav: bool) -> Result<Option<Figure>, Plot
         caption: "Every seed's external Pareto archive (EP, dots) with its interpolated front \
                   (lines, one per k-means cluster) for the framework methods, and the single \
                   (f1, f2) point of each greedy method (triangles; a greedy front, one point per listed \
-                  trajectory value, is a line of triangles); rings mark the balanced policies. Lower-left is better on both objectives."
+                  trajectory value, is a line of triangles joined in the order of the values); \
+                  rings mark the balanced policies. Lower-left is better on both objectives."
             .into(),
         svg,
         panels,
@@ -601,7 +602,8 @@ fn convergence(gs: &[Group]) -> Result<Option<Figure>, PlotError> {
         name: "convergence",
         title: "Convergence".into(),
         caption: "Per generation of the framework (0 is the warm-up): the hypervolume of EP \
-                  against the suite's shared reference point, and the weighted return −w·F of \
+                  against the cell's feasible box (UAV-MEC; the suite's shared reference point \
+                  otherwise), and the weighted return −w·F of \
                   the policies trained for the generation's tasks (mean over tasks). Lines are \
                   the mean over seeds, bands run from the lowest to the highest seed."
             .into(),

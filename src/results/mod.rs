@@ -1,7 +1,7 @@
 //! Room `results`: what a results directory holds and how it is read and written: the per-cell
 //! records of `runs.jsonl` ([`CellRecord`]), the summary ([`Summary`]), [`ResultsDir`] (every
 //! file name of the directory, the provenance, `shard.json`), the one rule that picks a cell's
-//! record ([`select`]), the suite's shared reference point ([`mod@reference`]) and atomic writes.
+//! record ([`select`]), each record's hypervolume reference ([`mod@reference`]) and atomic writes.
 //!
 //! May import: [`crate::suite`] (and the plugin crates).
 
