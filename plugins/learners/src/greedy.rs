@@ -43,7 +43,8 @@ impl Default for Greedy {
 ///
 /// A parameter holds a list of values when its value is a YAML sequence that is not itself a
 /// value of the parameter (`centre_m: [500, 500]` is one centre; `centre_m: [[400, 400], [500,
-/// 500]]` are two). At most one parameter may list values, and the list may not be empty.
+/// 500]]` are two). At most one parameter may list values, and the list may not be empty. A
+/// front is weight-free: the suite refuses a `weight` on such a method.
 /// Serialised, it gives back the mapping with its defaults filled in and the list as written.
 #[derive(Clone, Debug)]
 pub struct TrajectorySpec {
