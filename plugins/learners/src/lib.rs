@@ -3,7 +3,7 @@
 //!
 //! | tag | policy |
 //! |---|---|
-//! | `greedy` | flies a fixed [`Trajectory`](mecbench_sdk::Trajectory) and serves the nearest eligible GD |
+//! | `greedy` | flies a fixed [`Trajectory`](mecbench_sdk::Trajectory) (or a front, one per listed value) and serves the nearest eligible GD |
 //! | `ppo` | multi-objective PPO (clipped surrogate, GAE, vector critic) |
 //! | `tdl` | target distribution learning, the paper's Algorithm 4 (eqs. 24-31) |
 //! | `sac` | multi-objective SAC (twin vector critics, entropy tuning) |
@@ -37,7 +37,7 @@ mod validate;
 #[cfg(test)]
 mod testutil;
 
-pub use greedy::{Greedy, GreedyPolicy};
+pub use greedy::{Greedy, GreedyPolicy, TrajectorySpec};
 pub use ppo::Ppo;
 pub use sac::Sac;
 pub use td3::Td3;
