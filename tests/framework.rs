@@ -96,10 +96,13 @@ fn the_framework_builds_a_front_reproducibly() {
             check_framework_record(r, &tmp.path().join("a"));
         }
     }
-    // One reference point for the whole suite.
-    let reference = &a.records[0].reference_point;
-    assert_eq!(reference.len(), 2);
-    assert!(a.records.iter().all(|r| &r.reference_point == reference));
+    // One reference point per seed: the seed's feasible box, shared by all its methods.
+    for r in &a.records {
+        let bx = r.feasible_box.expect("a UAV-MEC cell has a box");
+        assert_eq!(r.reference_point, bx.to_vec(), "{}", r.method);
+        let first = a.records.iter().find(|x| x.seed == r.seed).expect("seed");
+        assert_eq!(first.feasible_box, Some(bx), "{}", r.method);
+    }
     // Same seed, same fronts and curves, in parallel or not (wall times aside).
     for (x, y) in a.records.iter().zip(&b.records) {
         assert_eq!(x.front, y.front, "{}", x.method);
@@ -139,7 +142,7 @@ fn the_framework_builds_a_front_reproducibly() {
         let ctx = mecbench::suite::build_context(&cell.env, suite.device, &cell.method, 99);
         let mut agent = match cell.method.learner.build(&ctx).expect("build") {
             mecbench::sdk::LearnerInstance::Agent(a) => a,
-            mecbench::sdk::LearnerInstance::Heuristic(_) => panic!("{method} is a learner"),
+            _ => panic!("{method} is a learner"),
         };
         let path = a.dir.join(rec.front[b].policy.as_ref().expect("policy"));
         agent.load(&path).expect("load");

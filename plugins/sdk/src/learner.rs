@@ -60,6 +60,11 @@ pub struct DirectControl {
 pub enum LearnerInstance {
     /// A fixed rule that never learns (the greedy baselines).
     Heuristic(Box<dyn HeuristicPolicy>),
+    /// A front of fixed rules: one policy per value of one parameter (a greedy method whose
+    /// trajectory lists values, e.g. `speed_mps: [5, 10, 20]`), each with its label
+    /// (`speed_mps = 10`), in the order written. The harness evaluates each on the cell's
+    /// evaluation episodes and records them as the cell's front.
+    HeuristicFront(Vec<(String, Box<dyn HeuristicPolicy>)>),
     /// A trainable multi-objective agent (PPO, TDL, SAC, TD3).
     Agent(Box<dyn Agent>),
 }
@@ -68,6 +73,9 @@ impl Debug for LearnerInstance {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             LearnerInstance::Heuristic(_) => f.write_str("LearnerInstance::Heuristic"),
+            LearnerInstance::HeuristicFront(v) => {
+                write!(f, "LearnerInstance::HeuristicFront({} policies)", v.len())
+            }
             LearnerInstance::Agent(_) => f.write_str("LearnerInstance::Agent"),
         }
     }
@@ -146,6 +154,12 @@ pub trait Learner: Send + Sync + Debug {
     /// default. The greedy learner adds its trajectory (`greedy-circle`).
     fn label(&self) -> String {
         self.typetag_name().to_string()
+    }
+
+    /// How many policies a cell of it evaluates: 1, or the members of the
+    /// [`LearnerInstance::HeuristicFront`] it builds (for the suite's work estimate).
+    fn evaluated_policies(&self) -> usize {
+        1
     }
 }
 
