@@ -682,7 +682,9 @@ mod departure_tests {
         assert!(parse("action: cartesian").is_err());
         assert!(parse("min_speed: hover").is_err());
         assert_eq!(
-            parse("preset: learnable\nmin_speed: zero").expect("parses").min_speed_mode(),
+            parse("preset: learnable\nmin_speed: zero")
+                .expect("parses")
+                .min_speed_mode(),
             MinSpeed::Zero
         );
         assert!(parse("observation: {nearest: true}").is_err());
