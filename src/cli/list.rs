@@ -9,8 +9,88 @@
 
 use super::BadInput;
 use crate::exit;
+use mecbench_sdk::env::{EnvConfig, Preset};
 use mecbench_sdk::registry::{plugins_of, PluginInfo, PluginKind};
 use serde_yaml::Value;
+
+/// The environment's options of docs/env-model.md section 4 (a path into the env config) and
+/// the values each takes; the first is the paper's. A unit test parses every value.
+pub const ENV_OPTIONS: [(&str, &[&str]); 8] = [
+    ("action", &["polar", "velocity"]),
+    ("boundary", &["hover-penalty", "clip"]),
+    ("alpha", &["fraction", "single-nearest"]),
+    ("min_speed", &["zero", "endurance"]),
+    ("observation.gd_positions", &["false", "true"]),
+    ("observation.nearest_gd", &["false", "true"]),
+    ("observation.bits", &["clip", "log"]),
+    (
+        "observation.bits_scale_bits",
+        &["20.0e6", "any positive number of bits"],
+    ),
+];
+
+/// The presets `bench list env` knows, by name.
+const PRESETS: [(&str, Preset); 2] = [("paper", Preset::Paper), ("learnable", Preset::Learnable)];
+
+/// The value of `path` (dotted) in `v`, as YAML text.
+fn at_path(v: &Value, path: &str) -> String {
+    let mut cur = v;
+    for key in path.split('.') {
+        match cur.get(key) {
+            Some(next) => cur = next,
+            None => return "null".into(),
+        }
+    }
+    flow(cur)
+}
+
+/// `bench list env [PRESET]`: each preset's options as an `env:` block to paste into a suite,
+/// every option with the values it takes as a comment.
+pub fn env_options(preset: Option<&str>) -> Result<String, BadInput> {
+    let chosen: Vec<(&str, Preset)> = match preset {
+        None => PRESETS.to_vec(),
+        Some(name) => vec![PRESETS
+            .into_iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| {
+                BadInput(format!(
+                    "no preset `{name}`: the presets are paper, learnable"
+                ))
+            })?],
+    };
+    let mut out = String::from(
+        "# environment options (docs/env-model.md section 4): each preset's values, as the \
+         `env:` of a suite; any option given in the suite wins over its preset\n",
+    );
+    for (name, p) in chosen {
+        let cfg = EnvConfig {
+            preset: p,
+            ..EnvConfig::default()
+        }
+        .resolved();
+        let v = serde_yaml::to_value(&cfg).unwrap_or(Value::Null);
+        out.push_str(&format!("\nenv:\n  preset: {name}\n"));
+        let mut in_observation = false;
+        for (path, values) in ENV_OPTIONS {
+            let (indent, key) = match path.strip_prefix("observation.") {
+                Some(k) => {
+                    if !in_observation {
+                        out.push_str("  observation:\n");
+                        in_observation = true;
+                    }
+                    ("    ", k)
+                }
+                None => ("  ", path),
+            };
+            out.push_str(&format!(
+                "{indent}{key}: {}  # {}\n",
+                at_path(&v, path),
+                values.join(" | ")
+            ));
+        }
+    }
+    Ok(out)
+}
 
 /// The kinds in the order `bench list` prints them: the short lists first.
 pub const ORDER: [PluginKind; 3] = [
@@ -121,7 +201,8 @@ pub fn summary() -> String {
     }
     out.push_str(
         "`bench list KIND` prints every plugin of a kind with its defaults, as YAML to paste \
-         into a suite; `bench list KIND TAG` one plugin.\n",
+         into a suite; `bench list KIND TAG` one plugin; `bench list env` the environment's \
+         options under each preset.\n",
     );
     out
 }
@@ -136,6 +217,9 @@ pub fn list(kind: Option<&str>, tag: Option<&str>) -> Result<String, BadInput> {
     let Some(kind) = kind else {
         return Ok(summary());
     };
+    if kind == "env" {
+        return env_options(tag);
+    }
     let kind = parse_kind(kind)?;
     let all = plugins_of(kind);
     if let Some(tag) = tag {
@@ -173,6 +257,41 @@ pub fn cmd(kind: Option<&str>, tag: Option<&str>) -> anyhow::Result<i32> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn env_options_parse_back_and_every_value_is_an_option() {
+        use super::{env_options, ENV_OPTIONS};
+        use mecbench_sdk::env::{ActionMode, EnvConfig, MinSpeed, Preset};
+        // Each printed block is an env that reads back as its preset, resolved.
+        let text = env_options(None).expect("lists");
+        let blocks: Vec<&str> = text.split("\nenv:\n").skip(1).collect();
+        assert_eq!(blocks.len(), 2);
+        for (b, preset) in blocks.iter().zip([Preset::Paper, Preset::Learnable]) {
+            let env: EnvConfig = serde_yaml::from_str(&b.replace("\n  ", "\n")[2..])
+                .unwrap_or_else(|e| panic!("{e}: {b}"));
+            let want = EnvConfig {
+                preset,
+                ..EnvConfig::default()
+            };
+            assert_eq!(env.resolved(), want.resolved());
+        }
+        let learnable: EnvConfig =
+            serde_yaml::from_str(&blocks[1].replace("\n  ", "\n")[2..]).expect("parses");
+        assert_eq!(learnable.action_mode(), ActionMode::Velocity);
+        assert_eq!(learnable.min_speed_mode(), MinSpeed::Endurance);
+        assert!(text.contains("  min_speed: zero  # zero | endurance\n"));
+        // Every listed value (bar the free number) is accepted at its path.
+        for (path, values) in ENV_OPTIONS {
+            for v in values.iter().filter(|v| !v.contains(' ')) {
+                let yaml = match path.split_once('.') {
+                    Some((a, b)) => format!("{a}: {{{b}: {v}}}"),
+                    None => format!("{path}: {v}"),
+                };
+                serde_yaml::from_str::<EnvConfig>(&yaml).unwrap_or_else(|e| panic!("{yaml}: {e}"));
+            }
+        }
+        assert!(env_options(Some("learnabel")).is_err());
+    }
+
     use super::*;
 
     fn yaml(text: &str) -> Value {

@@ -36,11 +36,12 @@ pub struct Cli {
 #[derive(Subcommand)]
 pub enum Command {
     /// List the registered plugins: a summary of every kind, or with KIND every plugin of that
-    /// kind with its defaults as YAML to paste into a suite (TAG: only that plugin).
+    /// kind with its defaults as YAML to paste into a suite (TAG: only that plugin); `env`
+    /// lists the environment's options (docs/env-model.md section 4) under each preset.
     List {
-        /// scheduler, trajectory or learner (or schedulers, trajectories, learners).
+        /// scheduler, trajectory or learner (or schedulers, trajectories, learners), or env.
         kind: Option<String>,
-        /// One plugin's tag (e.g. sa).
+        /// One plugin's tag (e.g. sa), or with `env` one preset (paper, learnable).
         tag: Option<String>,
     },
     /// Write a new plugin crate plugins/NAME (a working skeleton, a unit test and a suite) and
