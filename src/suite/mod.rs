@@ -111,8 +111,10 @@ pub struct FrameworkConfig {
     #[serde(deserialize_with = "validate::at_least_one")]
     pub clusters: usize,
     /// Reference point of the hypervolume, in cost units (f1 task-s, f2 J for UAV-MEC), shared
-    /// by every method; by default the worst cost over all methods' fronts plus 10% of the
-    /// range, per objective.
+    /// by every method. By default a UAV-MEC cell is measured against its feasible box (the f1
+    /// of serving nothing on its evaluation episodes, the most energy any policy can spend;
+    /// docs/algorithms.md), and other cells against the worst cost over their fronts plus 10%
+    /// of the range, per objective.
     #[serde(
         default,
         deserialize_with = "finite_point",
