@@ -11,7 +11,7 @@
 #   harness's default is 20 x 2); 3 evaluation episodes per policy;
 # - `EMO-TDL-SA scaled` is TDL with `mean_target: scaled`, the one departure from the paper's
 #   eq. 28 (docs/design.md, "What TDL does on UAV-MEC"); `EMO-TDL-SA` is the paper's TDL.
-# About 20 to 30 minutes on this 2-core machine.
+# 10 min 22 s alone on this 2-core machine (32 minutes while two other suites ran).
 #
 # Run: ./target/release/bench run benchmarks/learnable.yaml
 name: learnable
