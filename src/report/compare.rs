@@ -662,24 +662,10 @@ impl Comparison {
                 r.verdict.label()
             ));
         }
-        out.push_str(&format!(
-            "\nmethods missing from the run: {}\n",
-            list(&self.missing_methods)
-        ));
-        out.push_str(&format!(
-            "methods new in the run: {}\n",
-            list(&self.new_methods)
-        ));
-        if !self.missing_metrics.is_empty() {
-            let m: Vec<String> = self
-                .missing_metrics
-                .iter()
-                .map(|(method, key)| printable(&format!("{method}: {key}")))
-                .collect();
-            out.push_str(&format!("metrics missing from the run: {}\n", m.join(", ")));
-        }
-        for n in &self.notes {
-            out.push_str(&format!("note: {}\n", printable(n)));
+        out.push('\n');
+        for line in self.footer(printable) {
+            out.push_str(&line);
+            out.push('\n');
         }
         out.push_str(&format!(
             "\nresult: {} ({} of {} rows checked; {})\n",
@@ -891,29 +877,33 @@ impl Comparison {
                 fmt_tolerance(r)
             ));
         }
-        out.push_str(&format!(
-            "\n- methods missing from the run: {}\n",
-            list(&self.missing_methods)
-        ));
-        out.push_str(&format!(
-            "- methods new in the run: {}\n",
-            list(&self.new_methods)
-        ));
+        out.push('\n');
+        for line in self.footer(markdown) {
+            out.push_str(&format!("- {line}\n"));
+        }
+        out
+    }
+
+    /// The lines after the table, in both formats: the methods missing from the run and new in
+    /// it, the metrics missing from it, and the notes, each name shown through `show`.
+    fn footer(&self, show: fn(&str) -> String) -> Vec<String> {
+        let mut lines = vec![
+            format!(
+                "methods missing from the run: {}",
+                list(&self.missing_methods)
+            ),
+            format!("methods new in the run: {}", list(&self.new_methods)),
+        ];
         if !self.missing_metrics.is_empty() {
             let m: Vec<String> = self
                 .missing_metrics
                 .iter()
-                .map(|(method, key)| markdown(&format!("{method}: {key}")))
+                .map(|(method, key)| show(&format!("{method}: {key}")))
                 .collect();
-            out.push_str(&format!(
-                "- metrics missing from the run: {}\n",
-                m.join(", ")
-            ));
+            lines.push(format!("metrics missing from the run: {}", m.join(", ")));
         }
-        for n in &self.notes {
-            out.push_str(&format!("- note: {}\n", markdown(n)));
-        }
-        out
+        lines.extend(self.notes.iter().map(|n| format!("note: {}", show(n))));
+        lines
     }
 }
 
