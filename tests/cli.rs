@@ -49,6 +49,33 @@ fn list_without_a_kind_is_a_summary_schedulers_first() {
     assert_eq!(s.lines().count(), 14 + 3 + 3 + 1, "{s}");
 }
 
+/// `bench list | head -1`: the reader closes the pipe before bench writes. bench must end
+/// quietly (killed by SIGPIPE, as `cat` is, or done) and never panic in `println!`.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_pipe_ends_bench_quietly() {
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_bench"))
+        .args(["list", "learner", "ppo"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn bench");
+    drop(child.stdout.take());
+    let o = child.wait_with_output().expect("wait for bench");
+    let err = text(&o.stderr);
+    assert!(
+        !err.contains("panicked"),
+        "bench panicked on a closed pipe:\n{err}"
+    );
+    assert!(
+        o.status.success() || o.status.signal() == Some(13),
+        "bench ended {:?} on a closed pipe:\n{err}",
+        o.status
+    );
+}
+
 #[test]
 fn list_filters_by_kind_and_tag_and_prints_defaults_as_yaml() {
     let o = bench(&["list", "scheduler", "sa"]);
