@@ -2,11 +2,11 @@
 
 mod common;
 
-use common::{bench, s, text};
+use common::{bench, compare, run_into, s, text, Ran};
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Output;
+use tempfile::TempDir;
 
 const SMOKE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/benchmarks/smoke.yaml");
 
@@ -14,18 +14,18 @@ const SMOKE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/benchmarks/smoke.yaml"
 fn smoke_run(dir: &Path) -> (PathBuf, PathBuf) {
     let out = dir.join("run");
     let base = dir.join("base.json");
-    let o = bench(&[
-        "run",
-        SMOKE,
-        "--out",
-        s(&out),
-        "--quiet",
-        "--save-baseline",
-        s(&base),
-    ]);
+    let o = run_into(Path::new(SMOKE), &out, &["--save-baseline", s(&base)]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
     assert!(text(&o.stdout).contains("baseline written to"));
     (out, base)
+}
+
+/// A run of the smoke suite in a new temporary directory: (the directory, removed when
+/// dropped; the results directory; its baseline file).
+fn smoke() -> (TempDir, PathBuf, PathBuf) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (run, base) = smoke_run(dir.path());
+    (dir, run, base)
 }
 
 fn read_json(path: &Path) -> Value {
@@ -46,42 +46,62 @@ fn mean<'a>(v: &'a mut Value, i: usize, metric: &str) -> &'a mut Value {
     &mut v["summary"]["methods"][i]["metrics"][metric]["mean"]
 }
 
-fn scale(v: &mut Value, i: usize, metric: &str, factor: f64) {
-    let m = mean(v, i, metric);
-    let x = m.as_f64().expect("a number");
-    *m = Value::from(x * factor);
+/// `bench compare` of `run` against its baseline with the mean of `metric` of method `i`
+/// scaled by `factor` (written as `name`), with the flags `extra`.
+fn compare_scaled(
+    (run, base): (&Path, &Path),
+    (name, i, metric, factor): (&str, usize, &str, f64),
+    extra: &[&str],
+) -> Ran {
+    let b = edited(base, name, |v| {
+        let m = mean(v, i, metric);
+        let x = m.as_f64().expect("a number");
+        *m = Value::from(x * factor);
+    });
+    compare(run, &b, extra)
 }
 
 /// An edit of a baseline's JSON.
 type Edit = Box<dyn FnOnce(&mut Value)>;
 
-fn compare(run: &Path, base: &Path, extra: &[&str]) -> Output {
-    let mut args = vec!["compare", s(run), s(base)];
-    args.extend_from_slice(extra);
-    bench(&args)
-}
-
-/// The table row of (method, metric).
-fn row<'a>(stdout: &'a str, method: &str, metric: &str) -> &'a str {
+/// The table row of (method, metric) of a compare's report.
+fn row<'a>(ran: &'a Ran, method: &str, metric: &str) -> &'a str {
     let start = format!("| {method} | {metric} |");
-    stdout
+    ran.out
         .lines()
         .find(|l| l.starts_with(&start))
-        .unwrap_or_else(|| panic!("no row {start} in\n{stdout}"))
+        .unwrap_or_else(|| panic!("no row {start} in\n{ran}"))
 }
 
-fn verdict(line: &str) -> &str {
-    line.trim_end_matches('|')
+/// The verdict (last cell) of the table row of (method, metric).
+fn verdict<'a>(ran: &'a Ran, method: &str, metric: &str) -> &'a str {
+    row(ran, method, metric)
+        .trim_end_matches('|')
         .rsplit('|')
         .next()
         .expect("a cell")
         .trim()
 }
 
+/// Asserts that `ran` exited with `code` and that its stdout holds every one of `needles`.
+fn assert_says(ran: &Ran, code: i32, needles: &[&str]) {
+    assert_eq!(ran.code, Some(code), "{ran}");
+    for n in needles {
+        assert!(ran.out.contains(n), "no {n:?} in\n{ran}");
+    }
+}
+
+/// Asserts that `ran` is bad input (exit 2) whose message holds every one of `needles`.
+fn assert_bad_input(ran: &Ran, needles: &[&str]) {
+    assert_eq!(ran.code, Some(2), "{ran}");
+    for n in needles {
+        assert!(ran.err.contains(n), "no {n:?} in\n{ran}");
+    }
+}
+
 #[test]
 fn save_baseline_writes_the_run_summary() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
+    let (_dir, run, base) = smoke();
     let b = read_json(&base);
     assert_eq!(b["format"], "mecbench-baseline/2");
     assert_eq!(b["suite"], "smoke");
@@ -100,148 +120,132 @@ fn save_baseline_writes_the_run_summary() {
 
 #[test]
 fn unchanged_run_passes() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
-    let o = compare(&run, &base, &[]);
-    let out = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{out}{}", text(&o.stderr));
+    let (_dir, run, base) = smoke();
+    let c = compare(&run, &base, &[]);
+    assert_says(
+        &c,
+        0,
+        &[
+            "methods missing from the run: none",
+            "methods new in the run: none",
+            "result: PASS",
+        ],
+    );
     for method in ["greedy-tour-sa", "greedy-tour-fcfs"] {
         for metric in ["f1_task_s", "f2_j", "completed", "hypervolume"] {
-            assert_eq!(verdict(row(&out, method, metric)), "ok", "{out}");
+            assert_eq!(verdict(&c, method, metric), "ok", "{c}");
         }
     }
-    assert!(!out.contains("| WORSE |"), "{out}");
-    assert!(out.contains("methods missing from the run: none"), "{out}");
-    assert!(out.contains("methods new in the run: none"), "{out}");
-    assert!(out.contains("result: PASS"), "{out}");
+    assert!(!c.out.contains("| WORSE |"), "{c}");
 }
 
 #[test]
 fn hypervolume_below_the_baseline_beyond_tolerance_fails() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
+    let (_dir, run, base) = smoke();
     // The baseline's hypervolume 10% above the run's: the run is 9.1% worse.
-    let b = edited(&base, "hv-up.json", |v| scale(v, 0, "hypervolume", 1.1));
-    let o = compare(&run, &b, &["--tolerance", "hypervolume=0.05,0"]);
-    let out = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(1), "{out}{}", text(&o.stderr));
-    let r = row(&out, "greedy-tour-sa", "hypervolume");
-    assert_eq!(verdict(r), "WORSE", "{out}");
+    let c = compare_scaled(
+        (&run, &base),
+        ("hv-up.json", 0, "hypervolume", 1.1),
+        &["--tolerance", "hypervolume=0.05,0"],
+    );
+    assert_says(&c, 1, &["result: FAIL"]);
+    assert_eq!(verdict(&c, "greedy-tour-sa", "hypervolume"), "WORSE", "{c}");
+    let r = row(&c, "greedy-tour-sa", "hypervolume");
     assert!(r.contains("-9.09%") && r.contains("(5%)"), "{r}");
-    assert_eq!(verdict(row(&out, "greedy-tour-fcfs", "hypervolume")), "ok");
-    assert_eq!(verdict(row(&out, "greedy-tour-sa", "f1_task_s")), "ok");
-    assert!(out.contains("result: FAIL"), "{out}");
+    assert_eq!(verdict(&c, "greedy-tour-fcfs", "hypervolume"), "ok");
+    assert_eq!(verdict(&c, "greedy-tour-sa", "f1_task_s"), "ok");
 }
 
 #[test]
 fn hypervolume_below_the_baseline_within_tolerance_passes() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
-    let b = edited(&base, "hv-up3.json", |v| scale(v, 0, "hypervolume", 1.03));
-    let o = compare(&run, &b, &["--tolerance", "hypervolume=0.05,0"]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stdout));
+    let (_dir, run, base) = smoke();
+    let scaled = ("hv-up3.json", 0, "hypervolume", 1.03);
+    let tolerance = ["--tolerance", "hypervolume=0.05,0"];
+    assert_says(&compare_scaled((&run, &base), scaled, &tolerance), 0, &[]);
     // The default tolerance (1%) does not cover 3%.
-    let o = compare(&run, &b, &[]);
-    let out = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(1), "{out}");
-    assert_eq!(verdict(row(&out, "greedy-tour-sa", "hypervolume")), "WORSE");
+    let c = compare_scaled((&run, &base), scaled, &[]);
+    assert_says(&c, 1, &[]);
+    assert_eq!(verdict(&c, "greedy-tour-sa", "hypervolume"), "WORSE");
 }
 
 #[test]
 fn hypervolume_above_the_baseline_passes_as_better() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
-    let b = edited(&base, "hv-down.json", |v| {
-        scale(v, 0, "hypervolume", 1.0 / 1.1)
-    });
-    let o = compare(&run, &b, &["--tolerance", "hypervolume=0.05,0"]);
-    let out = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{out}{}", text(&o.stderr));
-    assert_eq!(
-        verdict(row(&out, "greedy-tour-sa", "hypervolume")),
-        "better"
+    let (_dir, run, base) = smoke();
+    let c = compare_scaled(
+        (&run, &base),
+        ("hv-down.json", 0, "hypervolume", 1.0 / 1.1),
+        &["--tolerance", "hypervolume=0.05,0"],
     );
-    assert!(out.contains("result: PASS"), "{out}");
+    assert_says(&c, 0, &["result: PASS"]);
+    assert_eq!(verdict(&c, "greedy-tour-sa", "hypervolume"), "better");
 }
 
 #[test]
 fn costs_are_better_lower() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
-    // The baseline's delay 10% below the run's: the run is worse.
-    let b = edited(&base, "f1-down.json", |v| scale(v, 1, "f1_task_s", 0.9));
-    let o = compare(&run, &b, &[]);
-    let out = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(1), "{out}");
-    assert_eq!(verdict(row(&out, "greedy-tour-fcfs", "f1_task_s")), "WORSE");
-    let b = edited(&base, "f1-up.json", |v| scale(v, 1, "f1_task_s", 1.1));
-    let o = compare(&run, &b, &[]);
-    let out = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{out}");
-    assert_eq!(
-        verdict(row(&out, "greedy-tour-fcfs", "f1_task_s")),
-        "better"
-    );
+    let (_dir, run, base) = smoke();
+    // The baseline's delay 10% below the run's: the run is worse; 10% above: better.
+    for (name, factor, code, expected) in [
+        ("f1-down.json", 0.9, 1, "WORSE"),
+        ("f1-up.json", 1.1, 0, "better"),
+    ] {
+        let c = compare_scaled((&run, &base), (name, 1, "f1_task_s", factor), &[]);
+        assert_says(&c, code, &[]);
+        assert_eq!(verdict(&c, "greedy-tour-fcfs", "f1_task_s"), expected);
+    }
 }
 
 #[test]
 fn a_baseline_method_missing_from_the_run_fails_unless_lenient() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
+    let (_dir, run, base) = smoke();
     let b = edited(&base, "extra.json", |v| {
         let methods = v["summary"]["methods"].as_array_mut().expect("methods");
         let mut extra = methods[0].clone();
         extra["method"] = Value::from("greedy-extra");
         methods.push(extra);
     });
-    let o = compare(&run, &b, &[]);
-    let out = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(1), "{out}");
-    assert!(
-        out.contains("methods missing from the run: `greedy-extra`"),
-        "{out}"
+    assert_says(
+        &compare(&run, &b, &[]),
+        1,
+        &[
+            "methods missing from the run: `greedy-extra`",
+            "result: FAIL",
+        ],
     );
-    assert!(out.contains("result: FAIL"), "{out}");
-    let o = compare(&run, &b, &["--lenient"]);
-    let out = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{out}");
-    assert!(out.contains("tolerated: --lenient"), "{out}");
+    assert_says(
+        &compare(&run, &b, &["--lenient"]),
+        0,
+        &["tolerated: --lenient"],
+    );
 }
 
 #[test]
 fn a_method_new_in_the_run_passes() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
+    let (_dir, run, base) = smoke();
     let b = edited(&base, "fewer.json", |v| {
         v["summary"]["methods"]
             .as_array_mut()
             .expect("methods")
             .truncate(1);
     });
-    let o = compare(&run, &b, &[]);
-    let out = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{out}");
-    assert!(
-        out.contains("methods new in the run: `greedy-tour-fcfs`"),
-        "{out}"
+    assert_says(
+        &compare(&run, &b, &[]),
+        0,
+        &["methods new in the run: `greedy-tour-fcfs`"],
     );
 }
 
 #[test]
 fn a_corrupt_baseline_is_bad_input() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
+    let (dir, run, base) = smoke();
     let full = std::fs::read_to_string(&base).expect("read");
     let truncated = dir.path().join("truncated.json");
     std::fs::write(&truncated, &full[..full.len() / 2]).expect("write");
-    let o = compare(&run, &truncated, &[]);
-    let err = text(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains(&format!("{}:", truncated.display())) && err.contains("not valid JSON"),
-        "{err}"
+    let c = compare(&run, &truncated, &[]);
+    assert_bad_input(
+        &c,
+        &[&format!("{}:", truncated.display()), "not valid JSON"],
     );
-    assert!(o.stdout.is_empty());
+    assert!(c.out.is_empty());
 
     let cases: [(&str, Edit, &str); 3] = [
         (
@@ -269,50 +273,32 @@ fn a_corrupt_baseline_is_bad_input() {
     ];
     for (name, edit, needle) in cases {
         let b = edited(&base, name, edit);
-        let o = compare(&run, &b, &[]);
-        let err = text(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
-        assert!(err.contains(name) && err.contains(needle), "{name}: {err}");
+        assert_bad_input(&compare(&run, &b, &[]), &[name, needle]);
     }
 
-    let o = compare(&run, &dir.path().join("nope.json"), &[]);
-    let err = text(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("nope.json") && err.contains("cannot read"),
-        "{err}"
-    );
+    let nope = dir.path().join("nope.json");
+    assert_bad_input(&compare(&run, &nope, &[]), &["nope.json", "cannot read"]);
 }
 
 #[test]
 fn a_directory_without_summary_is_bad_input() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (_, base) = smoke_run(dir.path());
+    let (dir, _, base) = smoke();
     let empty = dir.path().join("empty");
     std::fs::create_dir(&empty).expect("mkdir");
-    let o = compare(&empty, &base, &[]);
-    let err = text(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("summary.json"), "{err}");
+    assert_bad_input(&compare(&empty, &base, &[]), &["summary.json"]);
 }
 
 #[test]
 fn bad_tolerance_flags_are_bad_input() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
+    let (_dir, run, base) = smoke();
     for (flag, needle) in [
         ("hypervolume", "METRIC=REL,ABS"),
         ("hypervolume=0.05", "METRIC=REL,ABS"),
         ("hypervolume=five,0", "REL \"five\""),
         ("hypervolumes=0.05,0", "unknown metric `hypervolumes`"),
     ] {
-        let o = compare(&run, &base, &["--tolerance", flag]);
-        let err = text(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{flag}: {err}");
-        assert!(
-            err.contains("--tolerance") && err.contains(needle),
-            "{flag}: {err}"
-        );
+        let c = compare(&run, &base, &["--tolerance", flag]);
+        assert_bad_input(&c, &["--tolerance", needle]);
     }
 }
 
@@ -321,15 +307,7 @@ fn save_baseline_into_a_missing_folder_is_bad_input_before_running() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("run");
     let base = dir.path().join("no-such-folder").join("base.json");
-    let o = bench(&[
-        "run",
-        SMOKE,
-        "--out",
-        s(&out),
-        "--quiet",
-        "--save-baseline",
-        s(&base),
-    ]);
+    let o = run_into(Path::new(SMOKE), &out, &["--save-baseline", s(&base)]);
     let err = text(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
@@ -387,11 +365,19 @@ fn summary_file_gets_the_markdown_appended() {
     let (run, base) = hand_built(dir.path(), Some(false), Some(Some(true)));
     let file = dir.path().join("step-summary.md");
     std::fs::write(&file, "# earlier step\n").expect("write");
-    let o = compare(&run, &base, &["--summary", s(&file)]);
-    let out = text(&o.stdout);
+    let c = compare(&run, &base, &["--summary", s(&file)]);
     // f1 of `sa|x` 420 against 400: 5% worse, beyond 1%; fcfs's hypervolume 30 against 25
     // (+20%) is better.
-    assert_eq!(o.status.code(), Some(1), "{out}{}", text(&o.stderr));
+    assert_says(
+        &c,
+        1,
+        &[
+            // The terminal report is today's, with the warning under the files.
+            "(commit def456, created 20261216T120000Z)\nwarning: the baseline was made from a \
+             tree with changes not committed (on commit def456)",
+            "| sa\\|x | f1_task_s | lower | 400 | 420 | +20 | +5.00% | ±4 (1%) | WORSE |",
+        ],
+    );
     let expected = [
         "# earlier step".to_string(),
         "### bench compare hand: FAIL".into(),
@@ -423,23 +409,14 @@ fn summary_file_gets_the_markdown_appended() {
     ];
     let written = std::fs::read_to_string(&file).expect("read");
     assert_eq!(written.lines().collect::<Vec<_>>(), expected, "{written}");
-    // The terminal report is today's, with the warning under the files.
-    assert!(out.contains(
-        "(commit def456, created 20261216T120000Z)\nwarning: the baseline was made from a tree \
-         with changes not committed (on commit def456)"
-    ), "{out}");
-    assert!(
-        out.contains("| sa\\|x | f1_task_s | lower | 400 | 420 | +20 | +5.00% | ±4 (1%) | WORSE |"),
-        "{out}"
-    );
     // A second compare appends again.
-    let o = compare(
+    let c = compare(
         &run,
         &base,
         &["--summary", s(&file), "--format", "markdown"],
     );
-    assert_eq!(o.status.code(), Some(1));
-    let md = text(&o.stdout);
+    assert_says(&c, 1, &[]);
+    let md = c.out;
     assert_eq!(
         md.lines().collect::<Vec<_>>(),
         expected[1..expected.len() - 1]
@@ -453,10 +430,13 @@ fn a_run_from_an_edited_tree_is_warned_of_and_old_files_read_as_unknown() {
     let dir = tempfile::tempdir().expect("tempdir");
     // The run's tree was edited; the baseline has no `git_dirty` (an older file).
     let (run, base) = hand_built(dir.path(), Some(true), None);
-    let o = compare(&run, &base, &["--tolerance", "f1_task_s=0.1,0"]);
-    let out = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{out}{}", text(&o.stderr));
-    let warnings: Vec<&str> = out.lines().filter(|l| l.starts_with("warning:")).collect();
+    let c = compare(&run, &base, &["--tolerance", "f1_task_s=0.1,0"]);
+    assert_says(&c, 0, &[]);
+    let warnings: Vec<&str> = c
+        .out
+        .lines()
+        .filter(|l| l.starts_with("warning:"))
+        .collect();
     assert_eq!(
         warnings,
         ["warning: the run came from a tree with changes not committed (on commit abc123)"]
@@ -464,13 +444,11 @@ fn a_run_from_an_edited_tree_is_warned_of_and_old_files_read_as_unknown() {
     // No suite.resolved.yaml at all, and a clean baseline: nothing to warn of.
     let dir = tempfile::tempdir().expect("tempdir");
     let (run, base) = hand_built(dir.path(), None, Some(Some(false)));
-    let o = compare(&run, &base, &["--tolerance", "f1_task_s=0.1,0"]);
-    let out = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{out}");
-    assert!(!out.contains("warning"), "{out}");
-    let o = compare(&run, &base, &["--format", "markdown"]);
-    let md = text(&o.stdout);
-    assert!(md.contains("(commit unknown)"), "{md}");
+    let c = compare(&run, &base, &["--tolerance", "f1_task_s=0.1,0"]);
+    assert_says(&c, 0, &[]);
+    assert!(!c.out.contains("warning"), "{c}");
+    let c = compare(&run, &base, &["--format", "markdown"]);
+    assert!(c.out.contains("(commit unknown)"), "{c}");
 }
 
 #[test]
@@ -478,17 +456,14 @@ fn a_summary_file_in_a_missing_folder_is_bad_input() {
     let dir = tempfile::tempdir().expect("tempdir");
     let (run, base) = hand_built(dir.path(), None, None);
     let file = dir.path().join("nope").join("s.md");
-    let o = compare(&run, &base, &["--summary", s(&file)]);
-    let err = text(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("--summary") && err.contains("nope"), "{err}");
-    assert!(o.stdout.is_empty());
+    let c = compare(&run, &base, &["--summary", s(&file)]);
+    assert_bad_input(&c, &["--summary", "nope"]);
+    assert!(c.out.is_empty());
 }
 
 #[test]
 fn a_baseline_records_whether_the_tree_was_edited() {
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
+    let (_dir, run, base) = smoke();
     let b = read_json(&base);
     let resolved = std::fs::read_to_string(run.join("suite.resolved.yaml")).expect("read");
     let y: serde_yaml::Value = serde_yaml::from_str(&resolved).expect("yaml");
@@ -506,8 +481,7 @@ fn a_baseline_records_whether_the_tree_was_edited() {
 fn report_save_baseline_writes_the_same_baseline_again() {
     // A finished run's baseline written again by `bench report DIR --save-baseline`: the same
     // summary (per-seed values included), format 2, and the run's arithmetic.
-    let dir = tempfile::tempdir().expect("tempdir");
-    let (run, base) = smoke_run(dir.path());
+    let (dir, run, base) = smoke();
     let again = dir.path().join("again.json");
     let o = bench(&["report", s(&run), "--save-baseline", s(&again)]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));

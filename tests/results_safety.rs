@@ -105,51 +105,71 @@ impl Reporter for Warned {
 }
 
 /// Runs the suite file `suite` into `dir` on one thread (`resume`: `--resume`) through a writer
-/// whose disk is full after `appends` records; the run's error and the warnings it said.
+/// whose disk is full after `appends` records, telling `reporter`; the run's error.
+fn run_to_full_disk_telling(
+    suite: &Path,
+    dir: &Path,
+    (resume, appends): (bool, usize),
+    reporter: &dyn Reporter,
+) -> RunError {
+    mecbench::plugins::linked();
+    let loaded = mecbench::suite::load(suite).expect("suite loads");
+    let opts = RunOptions {
+        out: Some(dir.to_path_buf()),
+        jobs: Some(1),
+        resume,
+        ..Default::default()
+    };
+    run_writing(&loaded, &opts, reporter, &FullDiskAfter(appends)).expect_err("the disk is full")
+}
+
+/// [`run_to_full_disk_telling`] a reporter that keeps the warnings: the error and the warnings.
 fn run_to_full_disk_warned(
     suite: &Path,
     dir: &Path,
     resume: bool,
     appends: usize,
 ) -> (RunError, Vec<String>) {
-    mecbench::plugins::linked();
-    let loaded = mecbench::suite::load(suite).expect("suite loads");
-    let opts = RunOptions {
-        out: Some(dir.to_path_buf()),
-        jobs: Some(1),
-        resume,
-        ..Default::default()
-    };
     let warned = Warned::default();
-    let e = run_writing(&loaded, &opts, &warned, &FullDiskAfter(appends)).expect_err("full");
+    let e = run_to_full_disk_telling(suite, dir, (resume, appends), &warned);
     (e, warned.0.into_inner().expect("lock"))
 }
 
-/// Runs the suite file `suite` into `dir` on one thread (`resume`: `--resume`) through a writer
-/// whose disk is full after `appends` records; the run's error.
+/// [`run_to_full_disk_telling`] no one: the error.
 fn run_to_full_disk(suite: &Path, dir: &Path, resume: bool, appends: usize) -> RunError {
-    mecbench::plugins::linked();
-    let loaded = mecbench::suite::load(suite).expect("suite loads");
-    let opts = RunOptions {
-        out: Some(dir.to_path_buf()),
-        jobs: Some(1),
-        resume,
-        ..Default::default()
-    };
-    run_writing(&loaded, &opts, &Silent, &FullDiskAfter(appends)).expect_err("the disk is full")
+    run_to_full_disk_telling(suite, dir, (resume, appends), &Silent)
+}
+
+/// A run that must succeed (exit 0): its stdout and stderr as text.
+fn ok(o: &Output) -> (String, String) {
+    let err = text(&o.stderr);
+    assert_eq!(code(o), 0, "{err}");
+    (text(&o.stdout), err)
+}
+
+/// `bench run --resume --out DIR --quiet`, which must succeed: its stdout and stderr.
+fn resume(d: &Path) -> (String, String) {
+    ok(&bench(&["run", "--resume", "--out", s(d), "--quiet"]))
+}
+
+/// A temporary folder holding `TINY` as `a.yaml`, run once into its folder `d`: (the folder,
+/// removed when dropped; `a.yaml`; `d`).
+fn tiny_run() -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let a = write_suite(tmp.path(), "a.yaml", TINY);
+    let d = tmp.path().join("d");
+    assert_eq!(code(&run_into(&a, &d, &[])), 0);
+    (tmp, a, d)
 }
 
 #[test]
 fn a_second_suite_into_a_results_directory_is_refused_unless_forced() {
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let a = write_suite(tmp.path(), "a.yaml", TINY);
+    let (tmp, a, d) = tiny_run();
     let b = write_suite(
         tmp.path(),
         "b.yaml",
         &TINY.replace("name: tiny", "name: other"),
     );
-    let d = tmp.path().join("d");
-    assert_eq!(code(&run_into(&a, &d, &[])), 0);
     let before = snapshot(&d);
     for suite in [&a, &b] {
         let o = run_into(suite, &d, &[]);
@@ -168,8 +188,7 @@ fn a_second_suite_into_a_results_directory_is_refused_unless_forced() {
     let stale = d.join("policies/gone/seed-1/ep-0");
     std::fs::create_dir_all(&stale).expect("mkdir");
     std::fs::write(stale.join("model.ot"), "old").expect("write");
-    let o = run_into(&b, &d, &["--force"]);
-    assert_eq!(code(&o), 0, "{}", text(&o.stderr));
+    ok(&run_into(&b, &d, &["--force"]));
     assert!(read(&d.join("suite.resolved.yaml")).starts_with("name: other\n"));
     assert!(!d.join("policies").exists(), "greedy cells save no policy");
     let (records, _) = mecbench::results::read_runs(&d.join("runs.jsonl")).expect("reads");
@@ -210,10 +229,7 @@ fn a_folder_of_the_users_own_files_is_never_written() {
 
 #[test]
 fn resume_after_the_suite_was_edited_is_refused_naming_what_changed() {
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let a = write_suite(tmp.path(), "a.yaml", TINY);
-    let d = tmp.path().join("d");
-    assert_eq!(code(&run_into(&a, &d, &[])), 0);
+    let (tmp, _, d) = tiny_run();
     let edited = TINY
         .replace("seeds: [1, 2]", "seeds: [1, 3]")
         .replace("slots: 30", "slots: 20")
@@ -236,16 +252,13 @@ fn resume_after_the_suite_was_edited_is_refused_naming_what_changed() {
     );
     assert_eq!(snapshot(&d), before, "a refused resume writes nothing");
     // The directory's own suite resumes as before.
-    let o = bench(&["run", "--resume", "--out", s(&d), "--quiet"]);
-    assert_eq!(code(&o), 0, "{}", text(&o.stderr));
-    assert!(text(&o.stdout).contains("0 cells run, 4 kept from before"));
+    let (out, _) = resume(&d);
+    assert!(out.contains("0 cells run, 4 kept from before"), "{out}");
 
     // --force runs the edited suite there: its suite.resolved.yaml is the new one, and the old
     // records (no cell of the new suite: env.slots changed) are kept aside, not deleted.
     let old_runs = read(&d.join("runs.jsonl"));
-    let o = run_into(&b, &d, &["--resume", "--force"]);
-    assert_eq!(code(&o), 0, "{}", text(&o.stderr));
-    let e = text(&o.stderr);
+    let (_, e) = ok(&run_into(&b, &d, &["--resume", "--force"]));
     assert!(e.contains("--force: the suite differs"), "{e}");
     assert!(e.contains("4 records match no cell of suite `tiny`"), "{e}");
     let resolved = read(&d.join("suite.resolved.yaml"));
@@ -274,9 +287,7 @@ fn records_of_another_suite_are_kept_aside_with_a_warning() {
     runs.push_str(&foreign);
     std::fs::write(d.join("runs.jsonl"), runs).expect("write");
 
-    let o = bench(&["run", "--resume", "--out", s(&d), "--quiet"]);
-    assert_eq!(code(&o), 0, "{}", text(&o.stderr));
-    let err = text(&o.stderr);
+    let (_, err) = resume(&d);
     assert!(
         err.contains("4 records match no cell of suite `tiny`") && err.contains("runs.aside.jsonl"),
         "{err}"
@@ -292,10 +303,7 @@ fn records_of_another_suite_are_kept_aside_with_a_warning() {
 
 #[test]
 fn a_torn_last_line_is_cut_off_before_anything_is_appended() {
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let a = write_suite(tmp.path(), "a.yaml", TINY);
-    let d = tmp.path().join("d");
-    assert_eq!(code(&run_into(&a, &d, &[])), 0);
+    let (_tmp, a, d) = tiny_run();
     // A run stopped after two cells, the third cut off mid-write.
     let lines: Vec<String> = read(&d.join("runs.jsonl"))
         .lines()
@@ -323,17 +331,13 @@ fn a_torn_last_line_is_cut_off_before_anything_is_appended() {
     // A last line that is a whole record without its newline is kept, completed.
     let full = read(&d.join("runs.jsonl"));
     std::fs::write(d.join("runs.jsonl"), full.trim_end()).expect("write");
-    let o = bench(&["run", "--resume", "--out", s(&d), "--quiet"]);
-    assert_eq!(code(&o), 0, "{}", text(&o.stderr));
-    assert!(text(&o.stdout).contains("1 cells run, 3 kept from before"));
+    let (out, _) = resume(&d);
+    assert!(out.contains("1 cells run, 3 kept from before"), "{out}");
 }
 
 #[test]
 fn a_locked_directory_is_refused_and_a_stale_lock_taken_over() {
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let a = write_suite(tmp.path(), "a.yaml", TINY);
-    let d = tmp.path().join("d");
-    assert_eq!(code(&run_into(&a, &d, &[])), 0);
+    let (_tmp, a, d) = tiny_run();
     assert!(
         !d.join(".bench.lock").exists(),
         "the lock goes with the run"
@@ -353,9 +357,7 @@ fn a_locked_directory_is_refused_and_a_stale_lock_taken_over() {
     holder.kill().expect("kill");
     holder.wait().expect("wait");
     // Its process is gone: the lock is stale, taken over with a warning.
-    let o = run_into(&a, &d, &["--resume"]);
-    assert_eq!(code(&o), 0, "{}", text(&o.stderr));
-    let e = text(&o.stderr);
+    let (_, e) = ok(&run_into(&a, &d, &["--resume"]));
     assert!(
         e.contains("took over the lock") && e.contains(&format!("pid {pid}")),
         "{e}"
@@ -446,9 +448,8 @@ fn the_first_failed_write_stops_the_run_and_leaves_no_temporary_file() {
         .collect();
     assert_eq!(names, vec!["runs.jsonl", "suite.resolved.yaml"]);
     // Resumed without the fault, it runs the rest.
-    let o = bench(&["run", "--resume", "--out", s(&d), "--quiet"]);
-    assert_eq!(code(&o), 0, "{}", text(&o.stderr));
-    assert!(text(&o.stdout).contains("10 cells run, 2 kept from before"));
+    let (out, _) = resume(&d);
+    assert!(out.contains("10 cells run, 2 kept from before"), "{out}");
 }
 
 #[test]
@@ -473,10 +474,7 @@ fn an_atomic_write_that_fails_leaves_no_temporary_file() {
 
 #[test]
 fn report_and_merge_respect_the_lock_and_never_write_a_foreign_folder() {
-    let tmp = tempfile::tempdir().expect("tempdir");
-    let a = write_suite(tmp.path(), "a.yaml", TINY);
-    let d = tmp.path().join("d");
-    assert_eq!(code(&run_into(&a, &d, &[])), 0);
+    let (tmp, _, d) = tiny_run();
     let mine = tmp.path().join("mine");
     std::fs::create_dir(&mine).expect("mkdir");
     std::fs::write(mine.join("report.md"), "my notes\n").expect("write");

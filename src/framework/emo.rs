@@ -201,6 +201,15 @@ type TaskMeta = (Vec<f64>, usize);
 /// A copy of a policy after an iteration, evaluated.
 type Snapshot = (Box<dyn Agent>, PolicyEval);
 
+/// What the tasks of one training call share: the generation (0: warm-up), the iterations
+/// each task trains and the cell seed.
+#[derive(Clone, Copy)]
+struct Round {
+    generation: usize,
+    iters: usize,
+    seed: u64,
+}
+
 /// Trains each task of `tasks` for `iters` iterations on its own environments and evaluates
 /// it, the tasks cut into [`LOCKSTEP_GROUPS`] groups trained in parallel. Within a group the
 /// tasks train one iteration at a time in lockstep where the learner can
@@ -212,9 +221,7 @@ type Snapshot = (Box<dyn Agent>, PolicyEval);
 fn train_tasks(
     hooks: &dyn EmoHooks,
     tasks: Vec<Task>,
-    generation: usize,
-    iters: usize,
-    seed: u64,
+    round: Round,
 ) -> Result<Vec<Trained>, EmoError> {
     let per = tasks.len().div_ceil(LOCKSTEP_GROUPS).max(1);
     let mut groups: Vec<Vec<Task>> = Vec::new();
@@ -224,7 +231,7 @@ fn train_tasks(
     }
     let done: Vec<Result<Vec<Trained>, EmoError>> = groups
         .into_par_iter()
-        .map(|g| train_group(hooks, g, generation, iters, seed))
+        .map(|g| train_group(hooks, g, round))
         .collect();
     let mut out = Vec::new();
     for g in done {
@@ -237,10 +244,13 @@ fn train_tasks(
 fn train_group(
     hooks: &dyn EmoHooks,
     tasks: Vec<Task>,
-    generation: usize,
-    iters: usize,
-    seed: u64,
+    round: Round,
 ) -> Result<Vec<Trained>, EmoError> {
+    let Round {
+        generation,
+        iters,
+        seed,
+    } = round;
     let finite = |eval: &PolicyEval| eval.objectives.iter().all(|x| x.is_finite());
     let mut envs: Vec<VecEnv> = tasks
         .iter()
@@ -459,7 +469,15 @@ impl Ctx<'_> {
             .collect::<Result<Vec<_>, EmoError>>()?
             .into_iter()
             .unzip();
-        let mut warm = train_tasks(hooks, fresh, 0, s.warmup_iters, self.seed)?;
+        let mut warm = train_tasks(
+            hooks,
+            fresh,
+            Round {
+                generation: 0,
+                iters: s.warmup_iters,
+                seed: self.seed,
+            },
+        )?;
         let mut history = History::default();
         let mut steps = warm.iter().map(|t| t.steps).sum::<u64>();
         for (t, fresh) in warm.iter_mut().zip(fresh_evals) {
@@ -548,7 +566,15 @@ impl Ctx<'_> {
         let mut trained: Vec<(usize, Trained)> = Vec::with_capacity(n);
         for (k, set) in sets {
             let index: Vec<usize> = set.iter().map(|t| t.2).collect();
-            let done = train_tasks(self.hooks, set, g, k, self.seed)?;
+            let done = train_tasks(
+                self.hooks,
+                set,
+                Round {
+                    generation: g,
+                    iters: k,
+                    seed: self.seed,
+                },
+            )?;
             trained.extend(index.into_iter().zip(done));
         }
         trained.sort_by_key(|(i, _)| *i);
@@ -741,15 +767,17 @@ mod tests {
         fn progress(&self, _: String) {}
     }
 
-    #[test]
-    fn ep_keeps_the_best_intermediate_policy_of_a_run() {
-        let factory: EnvFactory = Arc::new(|| {
-            Box::new(mecbench_sdk::mo::Pendulum::new(true)) as Box<dyn mecbench_sdk::MoEnv>
-        });
-        let s = EmoSettings {
-            tasks: 1,
-            warmup_iters: 3,
-            generations: 0,
+    /// A factory of the tiny two-objective test environment.
+    fn pendulum() -> EnvFactory {
+        Arc::new(|| Box::new(mecbench_sdk::mo::Pendulum::new(true)) as Box<dyn mecbench_sdk::MoEnv>)
+    }
+
+    /// Small settings: one iteration a generation, two bins of one, one cluster, (10, 10).
+    fn settings(tasks: usize, warmup_iters: usize, generations: usize) -> EmoSettings {
+        EmoSettings {
+            tasks,
+            warmup_iters,
+            generations,
             iters_per_generation: 1,
             buffer_bins: 2,
             buffer_size: 1,
@@ -758,7 +786,13 @@ mod tests {
             selection: Selection::Emodrl,
             prediction: PredictionConfig::default(),
             extreme_iters: None,
-        };
+        }
+    }
+
+    #[test]
+    fn ep_keeps_the_best_intermediate_policy_of_a_run() {
+        let factory = pendulum();
+        let s = settings(1, 3, 0);
         let out = run(&s, 2, 1, &Hooks(factory)).expect("runs");
         // Iterations 1, 2, 3 give (6, 6), (2, 3), (5, 5): (2, 3) dominates the others, and it is
         // the second iteration's policy, not the run's last one.
@@ -778,22 +812,8 @@ mod tests {
 
     #[test]
     fn extreme_iters_lengthens_only_the_corner_tasks() {
-        let factory: EnvFactory = Arc::new(|| {
-            Box::new(mecbench_sdk::mo::Pendulum::new(true)) as Box<dyn mecbench_sdk::MoEnv>
-        });
-        let mut s = EmoSettings {
-            tasks: 3,
-            warmup_iters: 1,
-            generations: 1,
-            iters_per_generation: 1,
-            buffer_bins: 2,
-            buffer_size: 1,
-            clusters: 1,
-            reference: Some(vec![10.0, 10.0]),
-            selection: Selection::Emodrl,
-            prediction: PredictionConfig::default(),
-            extreme_iters: None,
-        };
+        let factory = pendulum();
+        let mut s = settings(3, 1, 1);
         // One evaluation (1 step) per iteration: a task's steps are its iterations.
         let steps = |s: &EmoSettings| -> Vec<u64> {
             let out = run(s, 2, 1, &Hooks(factory.clone())).expect("runs");

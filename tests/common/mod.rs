@@ -15,6 +15,40 @@ pub fn bench(args: &[&str]) -> Output {
         .expect("run bench")
 }
 
+/// A finished `bench` command: its exit code and its output as text. Shown, it is its stdout
+/// then its stderr, for assertion messages.
+pub struct Ran {
+    /// The exit code (`None`: killed by a signal).
+    pub code: Option<i32>,
+    /// Standard output.
+    pub out: String,
+    /// Standard error.
+    pub err: String,
+}
+
+impl std::fmt::Display for Ran {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}{}", self.out, self.err)
+    }
+}
+
+/// Runs the `bench` binary with `args`: its exit code and output as text.
+pub fn bench_ran(args: &[&str]) -> Ran {
+    let o = bench(args);
+    Ran {
+        code: o.status.code(),
+        out: text(&o.stdout),
+        err: text(&o.stderr),
+    }
+}
+
+/// `bench compare RUN BASE EXTRA...`.
+pub fn compare(run: &Path, base: &Path, extra: &[&str]) -> Ran {
+    let mut args = vec!["compare", s(run), s(base)];
+    args.extend_from_slice(extra);
+    bench_ran(&args)
+}
+
 /// Output bytes as text.
 pub fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
