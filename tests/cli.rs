@@ -2,7 +2,9 @@
 
 mod common;
 
-use common::{bench, run_into, runs_without_wall_time, suite_in_tempdir, text, write_suite};
+use common::{
+    bench, run_in_tempdir, run_into, runs_without_wall_time, suite_in_tempdir, text, write_suite,
+};
 
 use std::path::Path;
 
@@ -347,16 +349,8 @@ fn a_stopped_run_resumes_keeping_finished_cells() {
 fn a_plugin_error_found_before_running_is_bad_input() {
     // A circle of radius 600 m around the centre leaves the 1000 m area: caught by the dry check
     // of `bench validate` and `bench run`, exit 2, nothing written.
-    let tmp = tempfile::tempdir().expect("tempdir");
     let yaml = "name: fail\nseeds: [1]\nmethods:\n  - {name: bad-circle, learner: {kind: greedy, trajectory: {kind: circle, radius_m: 600}}, scheduler: {kind: fcfs}}\n";
-    let suite = write_suite(tmp.path(), "suite.yaml", yaml);
-    let out = tmp.path().join("out");
-    let o = run_into(&suite, &out, &[]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    let e = text(&o.stderr);
-    assert!(
-        e.contains("suite.yaml:4:") && e.contains("methods[0].learner") && e.contains("radius_m"),
-        "{e}"
-    );
+    let (_tmp, out, ran) = run_in_tempdir(yaml, &[]);
+    ran.says_on_stderr(2, &["suite.yaml:4:", "methods[0].learner", "radius_m"]);
     assert!(!out.exists());
 }

@@ -83,22 +83,6 @@ fn verdict<'a>(ran: &'a Ran, method: &str, metric: &str) -> &'a str {
         .trim()
 }
 
-/// Asserts that `ran` exited with `code` and that its stdout holds every one of `needles`.
-fn assert_says(ran: &Ran, code: i32, needles: &[&str]) {
-    assert_eq!(ran.code, Some(code), "{ran}");
-    for n in needles {
-        assert!(ran.out.contains(n), "no {n:?} in\n{ran}");
-    }
-}
-
-/// Asserts that `ran` is bad input (exit 2) whose message holds every one of `needles`.
-fn assert_bad_input(ran: &Ran, needles: &[&str]) {
-    assert_eq!(ran.code, Some(2), "{ran}");
-    for n in needles {
-        assert!(ran.err.contains(n), "no {n:?} in\n{ran}");
-    }
-}
-
 #[test]
 fn save_baseline_writes_the_run_summary() {
     let (_dir, run, base) = smoke();
@@ -122,8 +106,7 @@ fn save_baseline_writes_the_run_summary() {
 fn unchanged_run_passes() {
     let (_dir, run, base) = smoke();
     let c = compare(&run, &base, &[]);
-    assert_says(
-        &c,
+    c.says(
         0,
         &[
             "methods missing from the run: none",
@@ -148,7 +131,7 @@ fn hypervolume_below_the_baseline_beyond_tolerance_fails() {
         ("hv-up.json", 0, "hypervolume", 1.1),
         &["--tolerance", "hypervolume=0.05,0"],
     );
-    assert_says(&c, 1, &["result: FAIL"]);
+    c.says(1, &["result: FAIL"]);
     assert_eq!(verdict(&c, "greedy-tour-sa", "hypervolume"), "WORSE", "{c}");
     let r = row(&c, "greedy-tour-sa", "hypervolume");
     assert!(r.contains("-9.09%") && r.contains("(5%)"), "{r}");
@@ -161,10 +144,10 @@ fn hypervolume_below_the_baseline_within_tolerance_passes() {
     let (_dir, run, base) = smoke();
     let scaled = ("hv-up3.json", 0, "hypervolume", 1.03);
     let tolerance = ["--tolerance", "hypervolume=0.05,0"];
-    assert_says(&compare_scaled((&run, &base), scaled, &tolerance), 0, &[]);
+    compare_scaled((&run, &base), scaled, &tolerance).says(0, &[]);
     // The default tolerance (1%) does not cover 3%.
     let c = compare_scaled((&run, &base), scaled, &[]);
-    assert_says(&c, 1, &[]);
+    c.says(1, &[]);
     assert_eq!(verdict(&c, "greedy-tour-sa", "hypervolume"), "WORSE");
 }
 
@@ -176,7 +159,7 @@ fn hypervolume_above_the_baseline_passes_as_better() {
         ("hv-down.json", 0, "hypervolume", 1.0 / 1.1),
         &["--tolerance", "hypervolume=0.05,0"],
     );
-    assert_says(&c, 0, &["result: PASS"]);
+    c.says(0, &["result: PASS"]);
     assert_eq!(verdict(&c, "greedy-tour-sa", "hypervolume"), "better");
 }
 
@@ -189,7 +172,7 @@ fn costs_are_better_lower() {
         ("f1-up.json", 1.1, 0, "better"),
     ] {
         let c = compare_scaled((&run, &base), (name, 1, "f1_task_s", factor), &[]);
-        assert_says(&c, code, &[]);
+        c.says(code, &[]);
         assert_eq!(verdict(&c, "greedy-tour-fcfs", "f1_task_s"), expected);
     }
 }
@@ -203,19 +186,14 @@ fn a_baseline_method_missing_from_the_run_fails_unless_lenient() {
         extra["method"] = Value::from("greedy-extra");
         methods.push(extra);
     });
-    assert_says(
-        &compare(&run, &b, &[]),
+    compare(&run, &b, &[]).says(
         1,
         &[
             "methods missing from the run: `greedy-extra`",
             "result: FAIL",
         ],
     );
-    assert_says(
-        &compare(&run, &b, &["--lenient"]),
-        0,
-        &["tolerated: --lenient"],
-    );
+    compare(&run, &b, &["--lenient"]).says(0, &["tolerated: --lenient"]);
 }
 
 #[test]
@@ -227,11 +205,7 @@ fn a_method_new_in_the_run_passes() {
             .expect("methods")
             .truncate(1);
     });
-    assert_says(
-        &compare(&run, &b, &[]),
-        0,
-        &["methods new in the run: `greedy-tour-fcfs`"],
-    );
+    compare(&run, &b, &[]).says(0, &["methods new in the run: `greedy-tour-fcfs`"]);
 }
 
 #[test]
@@ -241,10 +215,7 @@ fn a_corrupt_baseline_is_bad_input() {
     let truncated = dir.path().join("truncated.json");
     std::fs::write(&truncated, &full[..full.len() / 2]).expect("write");
     let c = compare(&run, &truncated, &[]);
-    assert_bad_input(
-        &c,
-        &[&format!("{}:", truncated.display()), "not valid JSON"],
-    );
+    c.says_on_stderr(2, &[&format!("{}:", truncated.display()), "not valid JSON"]);
     assert!(c.out.is_empty());
 
     let cases: [(&str, Edit, &str); 3] = [
@@ -273,11 +244,11 @@ fn a_corrupt_baseline_is_bad_input() {
     ];
     for (name, edit, needle) in cases {
         let b = edited(&base, name, edit);
-        assert_bad_input(&compare(&run, &b, &[]), &[name, needle]);
+        compare(&run, &b, &[]).says_on_stderr(2, &[name, needle]);
     }
 
     let nope = dir.path().join("nope.json");
-    assert_bad_input(&compare(&run, &nope, &[]), &["nope.json", "cannot read"]);
+    compare(&run, &nope, &[]).says_on_stderr(2, &["nope.json", "cannot read"]);
 }
 
 #[test]
@@ -285,7 +256,7 @@ fn a_directory_without_summary_is_bad_input() {
     let (dir, _, base) = smoke();
     let empty = dir.path().join("empty");
     std::fs::create_dir(&empty).expect("mkdir");
-    assert_bad_input(&compare(&empty, &base, &[]), &["summary.json"]);
+    compare(&empty, &base, &[]).says_on_stderr(2, &["summary.json"]);
 }
 
 #[test]
@@ -298,7 +269,7 @@ fn bad_tolerance_flags_are_bad_input() {
         ("hypervolumes=0.05,0", "unknown metric `hypervolumes`"),
     ] {
         let c = compare(&run, &base, &["--tolerance", flag]);
-        assert_bad_input(&c, &["--tolerance", needle]);
+        c.says_on_stderr(2, &["--tolerance", needle]);
     }
 }
 
@@ -368,8 +339,7 @@ fn summary_file_gets_the_markdown_appended() {
     let c = compare(&run, &base, &["--summary", s(&file)]);
     // f1 of `sa|x` 420 against 400: 5% worse, beyond 1%; fcfs's hypervolume 30 against 25
     // (+20%) is better.
-    assert_says(
-        &c,
+    c.says(
         1,
         &[
             // The terminal report is today's, with the warning under the files.
@@ -415,7 +385,7 @@ fn summary_file_gets_the_markdown_appended() {
         &base,
         &["--summary", s(&file), "--format", "markdown"],
     );
-    assert_says(&c, 1, &[]);
+    c.says(1, &[]);
     let md = c.out;
     assert_eq!(
         md.lines().collect::<Vec<_>>(),
@@ -431,7 +401,7 @@ fn a_run_from_an_edited_tree_is_warned_of_and_old_files_read_as_unknown() {
     // The run's tree was edited; the baseline has no `git_dirty` (an older file).
     let (run, base) = hand_built(dir.path(), Some(true), None);
     let c = compare(&run, &base, &["--tolerance", "f1_task_s=0.1,0"]);
-    assert_says(&c, 0, &[]);
+    c.says(0, &[]);
     let warnings: Vec<&str> = c
         .out
         .lines()
@@ -445,7 +415,7 @@ fn a_run_from_an_edited_tree_is_warned_of_and_old_files_read_as_unknown() {
     let dir = tempfile::tempdir().expect("tempdir");
     let (run, base) = hand_built(dir.path(), None, Some(Some(false)));
     let c = compare(&run, &base, &["--tolerance", "f1_task_s=0.1,0"]);
-    assert_says(&c, 0, &[]);
+    c.says(0, &[]);
     assert!(!c.out.contains("warning"), "{c}");
     let c = compare(&run, &base, &["--format", "markdown"]);
     assert!(c.out.contains("(commit unknown)"), "{c}");
@@ -457,7 +427,7 @@ fn a_summary_file_in_a_missing_folder_is_bad_input() {
     let (run, base) = hand_built(dir.path(), None, None);
     let file = dir.path().join("nope").join("s.md");
     let c = compare(&run, &base, &["--summary", s(&file)]);
-    assert_bad_input(&c, &["--summary", "nope"]);
+    c.says_on_stderr(2, &["--summary", "nope"]);
     assert!(c.out.is_empty());
 }
 

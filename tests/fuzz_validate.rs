@@ -158,6 +158,25 @@ fn values(text: &str) -> Vec<(usize, usize)> {
     out
 }
 
+/// Replaces one of the byte ranges `ranges` of `text` (drawn first) with one of `choices`
+/// (drawn second): the mutation's name, `done`; or `none` (and `text` as it was) when there is
+/// no range.
+fn replace_one(
+    rng: &mut SplitMix64,
+    text: &mut String,
+    ranges: &[(usize, usize)],
+    choices: &[&'static str],
+    [done, none]: [&'static str; 2],
+) -> &'static str {
+    if ranges.is_empty() {
+        return none;
+    }
+    let (a, b) = *rng.pick(ranges);
+    let v = rng.pick_str(choices);
+    text.replace_range(a..b, v);
+    done
+}
+
 /// Applies one random mutation to `text`; returns its name.
 fn mutate_once(rng: &mut SplitMix64, text: &mut String) -> &'static str {
     let lines: Vec<&str> = text.split_inclusive('\n').collect();
@@ -189,23 +208,17 @@ fn mutate_once(rng: &mut SplitMix64, text: &mut String) -> &'static str {
         }
         2 => {
             let ranges = numbers(text);
-            if ranges.is_empty() {
-                return "no number";
-            }
-            let (a, b) = *rng.pick(&ranges);
-            let v = rng.pick_str(EXTREMES);
-            text.replace_range(a..b, v);
-            "extreme number"
+            replace_one(
+                rng,
+                text,
+                &ranges,
+                EXTREMES,
+                ["extreme number", "no number"],
+            )
         }
         3 => {
             let ranges = values(text);
-            if ranges.is_empty() {
-                return "no value";
-            }
-            let (a, b) = *rng.pick(&ranges);
-            let v = rng.pick_str(OTHER_TYPES);
-            text.replace_range(a..b, v);
-            "swap a type"
+            replace_one(rng, text, &ranges, OTHER_TYPES, ["swap a type", "no value"])
         }
         4 => {
             let depth = *rng.pick(&[70, 200, 5_000, 100_000]);

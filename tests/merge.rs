@@ -6,12 +6,12 @@
 mod common;
 
 use common::{
-    bench, run_into, runs_without_wall_time, s, suite_in_tempdir, summary_without_speed, text,
-    write_suite,
+    bench, bench_ran, run_into, runs_without_wall_time, s, suite_in_tempdir, summary_without_speed,
+    text, write_suite, Ran,
 };
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
 /// Two greedy methods and a tiny learner with the framework, so that the shared reference
 /// point (over every method's front) matters.
@@ -43,12 +43,13 @@ fn run_shards(suite: &Path, root: &Path, n: usize) -> Vec<PathBuf> {
         .collect()
 }
 
-fn merge(dirs: &[&Path], out: &Path, extra: &[&str]) -> Output {
+/// `bench merge DIRS... --out OUT EXTRA...`.
+fn merge(dirs: &[&Path], out: &Path, extra: &[&str]) -> Ran {
     let mut args = vec!["merge"];
     args.extend(dirs.iter().map(|d| s(d)));
     args.extend(["--out", s(out)]);
     args.extend_from_slice(extra);
-    bench(&args)
+    bench_ran(&args)
 }
 
 /// `dir/suite.resolved.yaml` without its provenance.
@@ -100,13 +101,7 @@ fn three_shards_merge_into_the_unsharded_run() {
 
     let merged = tmp.path().join("merged");
     let dirs: Vec<&Path> = shards.iter().map(PathBuf::as_path).collect();
-    let o = merge(&dirs, &merged, &[]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stdout).contains("6 of 6 cells, 0 missing, 0 failed"),
-        "{}",
-        text(&o.stdout)
-    );
+    merge(&dirs, &merged, &[]).says(0, &["6 of 6 cells, 0 missing, 0 failed"]);
 
     // Each shard holds one cell of each seed, so there every front is its seed's reference
     // front (MUL and IGD 0); the merge measures them again over all the seed's fronts.
@@ -152,8 +147,7 @@ fn three_shards_merge_into_the_unsharded_run() {
 
     // The merged directory is a results directory like any: merging it again changes nothing.
     let again = tmp.path().join("again");
-    let o = merge(&[&merged], &again, &[]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    merge(&[&merged], &again, &[]).says(0, &[]);
     assert_eq!(runs_without_wall_time(&again), expect);
 }
 
@@ -164,23 +158,16 @@ fn an_incomplete_merge_names_the_missing_cells() {
 
     // Shard 2 holds cells 2 (greedy-tour seed 1) and 5 (greedy-circle seed 2).
     let out = tmp.path().join("partial");
-    let o = merge(&[&shards[0], &shards[1]], &out, &[]);
-    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
-    let e = text(&o.stderr);
-    assert!(
-        e.contains("cell missing: greedy-tour seed 1 (cell 2)"),
-        "{e}"
-    );
-    assert!(
-        e.contains("cell missing: greedy-circle seed 2 (cell 5)"),
-        "{e}"
-    );
-    assert!(e.contains("2 cell(s) missing"), "{e}");
-    assert!(
-        text(&o.stdout).contains("4 of 6 cells, 2 missing"),
-        "{}",
-        text(&o.stdout)
-    );
+    merge(&[&shards[0], &shards[1]], &out, &[])
+        .says_on_stderr(
+            1,
+            &[
+                "cell missing: greedy-tour seed 1 (cell 2)",
+                "cell missing: greedy-circle seed 2 (cell 5)",
+                "2 cell(s) missing",
+            ],
+        )
+        .says(1, &["4 of 6 cells, 2 missing"]);
     // It is written all the same, its 4 records in matrix order.
     let runs = runs_without_wall_time(&out);
     let seen: Vec<(String, u64)> = runs
@@ -204,24 +191,13 @@ fn an_incomplete_merge_names_the_missing_cells() {
     assert_eq!(seen, want);
 
     // OUT holds results now: refused without --force (exit 2), then --allow-missing exits 0.
-    let o = merge(&[&shards[0], &shards[1]], &out, &["--allow-missing"]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(text(&o.stderr).contains("--force"), "{}", text(&o.stderr));
-    let o = merge(
-        &[&shards[0], &shards[1]],
-        &out,
-        &["--allow-missing", "--force"],
-    );
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("cell missing: greedy-tour seed 1"),
-        "{}",
-        text(&o.stderr)
-    );
+    let first_two = [shards[0].as_path(), shards[1].as_path()];
+    merge(&first_two, &out, &["--allow-missing"]).says_on_stderr(2, &["--force"]);
+    merge(&first_two, &out, &["--allow-missing", "--force"])
+        .says_on_stderr(0, &["cell missing: greedy-tour seed 1"]);
 
     // The last shard merged into the partial result completes it (OUT is also an input).
-    let o = merge(&[&out, &shards[2]], &out, &["--force"]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    merge(&[&out, &shards[2]], &out, &["--force"]).says(0, &[]);
     assert_eq!(runs_without_wall_time(&out).len(), 6);
 }
 
@@ -240,28 +216,19 @@ fn only_results_of_one_suite_merge() {
     assert_eq!(run_into(&b_suite, &b, &[]).status.code(), Some(0));
 
     let out = tmp.path().join("out");
-    let o = merge(&[&a, &b], &out, &[]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    let e = text(&o.stderr);
-    assert!(e.contains("different suites") && e.contains("slots"), "{e}");
+    merge(&[&a, &b], &out, &[]).says_on_stderr(2, &["different suites", "slots"]);
     assert!(!out.exists(), "nothing is written");
 
     // Two runs of one suite (different provenance) merge.
     let a2 = tmp.path().join("a2");
     assert_eq!(run_into(&a_suite, &a2, &[]).status.code(), Some(0));
-    let o = merge(&[&a, &a2], &out, &[]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    merge(&[&a, &a2], &out, &[]).says(0, &[]);
 
     // A folder that is not a results directory.
     let empty = tmp.path().join("empty");
     std::fs::create_dir_all(&empty).expect("mkdir");
-    let o = merge(&[&a, &empty], &tmp.path().join("out2"), &[]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("not a results directory"),
-        "{}",
-        text(&o.stderr)
-    );
+    merge(&[&a, &empty], &tmp.path().join("out2"), &[])
+        .says_on_stderr(2, &["not a results directory"]);
 }
 
 #[test]
@@ -287,20 +254,10 @@ fn bad_shard_values_are_bad_input() {
         run_into(&suite, &dir, &["--shard", "0/3"]).status.code(),
         Some(0)
     );
-    let o = run_into(&suite, &dir, &["--shard", "1/3", "--resume"]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stderr).contains("holds shard 0/3"),
-        "{}",
-        text(&o.stderr)
-    );
-    let o = run_into(&suite, &dir, &["--shard", "0/3", "--resume"]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
-    assert!(
-        text(&o.stdout).contains("shard 0/3: 0 cells run, 2 kept from before"),
-        "{}",
-        text(&o.stdout)
-    );
+    Ran::from(run_into(&suite, &dir, &["--shard", "1/3", "--resume"]))
+        .says_on_stderr(2, &["holds shard 0/3"]);
+    Ran::from(run_into(&suite, &dir, &["--shard", "0/3", "--resume"]))
+        .says(0, &["shard 0/3: 0 cells run, 2 kept from before"]);
 }
 
 #[test]
@@ -370,9 +327,7 @@ fn plan_writes_a_slurm_job_array() {
 
     // A bad suite and --slurm 0 are bad input.
     let bad = write_suite(tmp.path(), "bad.yaml", "name: x\nseeds: []\n");
-    let o = bench(&["plan", s(&bad), "--slurm", "3", "--script", s(&script)]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    let o = bench(&["plan", s(&suite), "--slurm", "0", "--script", s(&script)]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    assert!(text(&o.stderr).contains("--slurm"), "{}", text(&o.stderr));
+    bench_ran(&["plan", s(&bad), "--slurm", "3", "--script", s(&script)]).says_on_stderr(2, &[]);
+    bench_ran(&["plan", s(&suite), "--slurm", "0", "--script", s(&script)])
+        .says_on_stderr(2, &["--slurm"]);
 }

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{bench, run_into, s, text, write_suite};
+use common::{bench, run_in_tempdir, run_into, s, text, write_suite};
 use mecbench::report::{summarise, Csv, Exporter, Markdown};
 use mecbench::results::{CellRecord, CellStatus, Objectives};
 use mecbench_sdk::env::EpisodeStats;
@@ -292,12 +292,9 @@ fn the_mean_delay_pools_completed_tasks_and_is_null_without_any() {
 
 #[test]
 fn a_run_records_the_pooled_delay_of_its_episodes() {
-    let tmp = tempfile::tempdir().expect("tempdir");
     let yaml = "name: probe\nseeds: [1, 2]\nenv: {gds: 3, slots: 30}\nframework: {eval_episodes: 4}\nmethods:\n  - {name: rw, learner: {kind: greedy, trajectory: {kind: random-walk}}}\n";
-    let f = write_suite(tmp.path(), "s.yaml", yaml);
-    let out = tmp.path().join("out");
-    let o = run_into(&f, &out, &[]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let (_tmp, out, ran) = run_in_tempdir(yaml, &[]);
+    ran.says(0, &[]);
     let runs = std::fs::read_to_string(out.join("runs.jsonl")).expect("runs");
     let mut per_seed = Vec::new();
     for line in runs.lines() {

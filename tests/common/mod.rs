@@ -32,14 +32,41 @@ impl std::fmt::Display for Ran {
     }
 }
 
+impl From<Output> for Ran {
+    fn from(o: Output) -> Ran {
+        Ran {
+            code: o.status.code(),
+            out: text(&o.stdout),
+            err: text(&o.stderr),
+        }
+    }
+}
+
+impl Ran {
+    /// Asserts that the command exited with `code` and that its stderr holds every one of
+    /// `needles`.
+    pub fn says_on_stderr(&self, code: i32, needles: &[&str]) -> &Ran {
+        assert_eq!(self.code, Some(code), "{self}");
+        for n in needles {
+            assert!(self.err.contains(n), "no {n:?} on stderr:\n{self}");
+        }
+        self
+    }
+
+    /// Asserts that the command exited with `code` and that its stdout holds every one of
+    /// `needles`.
+    pub fn says(&self, code: i32, needles: &[&str]) -> &Ran {
+        assert_eq!(self.code, Some(code), "{self}");
+        for n in needles {
+            assert!(self.out.contains(n), "no {n:?} on stdout:\n{self}");
+        }
+        self
+    }
+}
+
 /// Runs the `bench` binary with `args`: its exit code and output as text.
 pub fn bench_ran(args: &[&str]) -> Ran {
-    let o = bench(args);
-    Ran {
-        code: o.status.code(),
-        out: text(&o.stdout),
-        err: text(&o.stderr),
-    }
+    bench(args).into()
 }
 
 /// `bench compare RUN BASE EXTRA...`.
@@ -79,6 +106,16 @@ pub fn run_into(suite: &Path, out: &Path, extra: &[&str]) -> Output {
     let mut args = vec!["run", s(suite), "--out", s(out), "--quiet"];
     args.extend_from_slice(extra);
     bench(&args)
+}
+
+/// Writes the suite `yaml` as `suite.yaml` into a new temporary directory and runs it there
+/// (`bench run suite.yaml --out out --quiet EXTRA...`): the directory (removed when dropped),
+/// its folder `out` and the run.
+pub fn run_in_tempdir(yaml: &str, extra: &[&str]) -> (tempfile::TempDir, PathBuf, Ran) {
+    let (tmp, suite) = suite_in_tempdir(yaml);
+    let out = tmp.path().join("out");
+    let ran = run_into(&suite, &out, extra).into();
+    (tmp, out, ran)
 }
 
 /// Runs the suite `yaml` through the library into `dir` on `jobs` threads, reporting to no one.
