@@ -78,14 +78,7 @@ pub fn cmd(dirs: &[PathBuf], out: &Path, force: bool, allow_missing: bool) -> an
     for m in &o.missing {
         eprintln!("cell missing: {m}");
     }
-    for r in o.records.iter().filter(|r| r.error.is_some()) {
-        eprintln!(
-            "cell failed: {} seed {}: {}",
-            r.method,
-            r.seed,
-            r.error.as_deref().unwrap_or("")
-        );
-    }
+    super::say_failed_cells(&o.records);
     if !o.missing.is_empty() {
         eprintln!(
             "the merge is incomplete: {} cell(s) missing{}",

@@ -76,20 +76,7 @@ pub enum Command {
         allow_missing: bool,
     },
     /// Write a Slurm job-array script that runs a suite in N shards, then merges them.
-    Plan {
-        /// The suite file.
-        suite: PathBuf,
-        /// The number of shards (array tasks).
-        #[arg(long, value_name = "N")]
-        slurm: usize,
-        /// The results folder: shard K in DIR/shard-K, the merge in DIR/merged (default
-        /// results/<suite>/<UTC timestamp>).
-        #[arg(long, value_name = "DIR")]
-        out: Option<PathBuf>,
-        /// The script to write (default <suite name>.slurm.sh in the current folder).
-        #[arg(long, value_name = "FILE")]
-        script: Option<PathBuf>,
-    },
+    Plan(plan::Args),
     /// Compare a results directory's summary with a baseline file, metric by metric. Exit 1
     /// when a metric is worse beyond its tolerance or a baseline method is missing.
     Compare(compare::Args),
@@ -189,6 +176,18 @@ pub fn absolute(p: &std::path::Path) -> PathBuf {
     std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf())
 }
 
+/// Says on stderr each failed cell of `records`, with its error.
+pub fn say_failed_cells(records: &[crate::results::CellRecord]) {
+    for r in records.iter().filter(|r| r.error.is_some()) {
+        eprintln!(
+            "cell failed: {} seed {}: {}",
+            r.method,
+            r.seed,
+            r.error.as_deref().unwrap_or("")
+        );
+    }
+}
+
 /// A library error as exit 2 when it is the user's input, else exit 1.
 pub fn input_or_failure<E>(e: E, bad_input: bool) -> anyhow::Error
 where
@@ -222,12 +221,7 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<i32> {
             allow_missing,
         } => merge::cmd(&dirs, &out, force, allow_missing),
         Command::Report { dir, save_baseline } => report::cmd(&dir, save_baseline.as_deref()),
-        Command::Plan {
-            suite,
-            slurm,
-            out,
-            script,
-        } => plan::cmd(&suite, slurm, out, script),
+        Command::Plan(args) => plan::cmd(args),
     }
 }
 

@@ -8,17 +8,35 @@ use crate::suite;
 use anyhow::Context;
 use std::path::PathBuf;
 
+/// The flags of `bench plan`.
+#[derive(Clone, Debug, clap::Args)]
+pub struct Args {
+    /// The suite file.
+    pub suite: PathBuf,
+    /// The number of shards (array tasks).
+    #[arg(long, value_name = "N")]
+    pub slurm: usize,
+    /// The results folder: shard K in DIR/shard-K, the merge in DIR/merged (default
+    /// results/<suite>/<UTC timestamp>).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// The script to write (default <suite name>.slurm.sh in the current folder).
+    #[arg(long, value_name = "FILE")]
+    pub script: Option<PathBuf>,
+}
+
 /// `bench plan --slurm N`: writes the job-array script; the report.
-pub fn plan(
-    suite_path: &std::path::Path,
-    shards: usize,
-    out: Option<PathBuf>,
-    script: Option<PathBuf>,
-) -> anyhow::Result<String> {
+pub fn plan(args: Args) -> anyhow::Result<String> {
+    let Args {
+        suite: suite_path,
+        slurm: shards,
+        out,
+        script,
+    } = args;
     if shards == 0 {
         return Err(BadInput::msg("--slurm must be at least 1 (the number of shards)").into());
     }
-    let s = load(suite_path)?;
+    let s = load(&suite_path)?;
     let name = s.suite.name.clone();
     let script = script.unwrap_or_else(|| PathBuf::from(format!("{name}.slurm.sh")));
     check_file_path("--script", &script)?;
@@ -31,7 +49,7 @@ pub fn plan(
     let plan = SlurmPlan {
         suite_name: name.clone(),
         cells,
-        suite_file: absolute(suite_path),
+        suite_file: absolute(&suite_path),
         out: absolute(&out),
         shards,
         bench,
@@ -64,12 +82,7 @@ pub fn plan(
 }
 
 /// `bench plan`.
-pub fn cmd(
-    suite_path: &std::path::Path,
-    shards: usize,
-    out: Option<PathBuf>,
-    script: Option<PathBuf>,
-) -> anyhow::Result<i32> {
-    print!("{}", plan(suite_path, shards, out, script)?);
+pub fn cmd(args: Args) -> anyhow::Result<i32> {
+    print!("{}", plan(args)?);
     Ok(exit::OK)
 }

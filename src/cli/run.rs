@@ -1,7 +1,7 @@
 //! `bench run SUITE`: runs every method x seed of a suite (or one shard of it), prints the
 //! summary, and optionally saves it as a baseline.
 
-use super::{check_file_path, input_or_failure, load, BadInput};
+use super::{check_file_path, input_or_failure, load, say_failed_cells, BadInput};
 use crate::exit;
 use crate::report::compare;
 use crate::report::{Exporter, Markdown};
@@ -121,14 +121,7 @@ pub fn cmd(args: Args) -> anyhow::Result<i32> {
         "report: {}",
         ResultsDir::new(&outcome.dir).report_html().display()
     );
-    for r in outcome.records.iter().filter(|r| r.error.is_some()) {
-        eprintln!(
-            "cell failed: {} seed {}: {}",
-            r.method,
-            r.seed,
-            r.error.as_deref().unwrap_or("")
-        );
-    }
+    say_failed_cells(&outcome.records);
     if let Some(b) = &save_baseline {
         write_baseline(b, &outcome)?;
     }
