@@ -66,50 +66,20 @@ impl Arithmetic {
     pub fn differences(&self, run: &Arithmetic) -> Vec<String> {
         let mut out = Vec::new();
         let opt = |v: &Option<String>| v.clone().unwrap_or_else(|| "unknown".into());
-        if self.reproducible != run.reproducible {
-            let mode = |r: bool| if r { "reproducible" } else { "native" };
-            out.push(format!(
-                "mode: {} in the baseline, {} in the run",
-                mode(self.reproducible),
-                mode(run.reproducible)
-            ));
-        }
-        if self.libtorch_version != run.libtorch_version {
-            out.push(format!(
-                "libtorch: {} in the baseline, {} in the run",
-                opt(&self.libtorch_version),
-                opt(&run.libtorch_version)
-            ));
-        }
-        if self.libtorch_blas != run.libtorch_blas {
-            out.push(format!(
-                "libtorch's libraries: {} in the baseline, {} in the run",
-                self.libtorch_blas.join("+"),
-                run.libtorch_blas.join("+")
-            ));
-        }
-        if self.intra_op_threads != run.intra_op_threads {
-            out.push(format!(
-                "intra-op threads: {} in the baseline, {} in the run",
-                self.intra_op_threads, run.intra_op_threads
-            ));
-        }
+        let mode = |r: &bool| if *r { "reproducible" } else { "native" }.to_string();
+        let pair = (&self.reproducible, &run.reproducible);
+        differ(&mut out, "mode", pair, mode);
+        let pair = (&self.libtorch_version, &run.libtorch_version);
+        differ(&mut out, "libtorch", pair, opt);
+        let pair = (&self.libtorch_blas, &run.libtorch_blas);
+        differ(&mut out, "libtorch's libraries", pair, |v| v.join("+"));
+        let pair = (&self.intra_op_threads, &run.intra_op_threads);
+        differ(&mut out, "intra-op threads", pair, usize::to_string);
         let both_reproducible = self.reproducible && run.reproducible;
         if !both_reproducible {
-            if self.cpu_model != run.cpu_model {
-                out.push(format!(
-                    "CPU: {} in the baseline, {} in the run",
-                    opt(&self.cpu_model),
-                    opt(&run.cpu_model)
-                ));
-            }
-            if self.aten_kernels != run.aten_kernels {
-                out.push(format!(
-                    "libtorch kernels: {} in the baseline, {} in the run",
-                    opt(&self.aten_kernels),
-                    opt(&run.aten_kernels)
-                ));
-            }
+            differ(&mut out, "CPU", (&self.cpu_model, &run.cpu_model), opt);
+            let pair = (&self.aten_kernels, &run.aten_kernels);
+            differ(&mut out, "libtorch kernels", pair, opt);
             if self.cpu_vector_flags != run.cpu_vector_flags {
                 let only = |a: &[String], b: &[String]| -> String {
                     let v: Vec<&str> = a
@@ -130,19 +100,30 @@ impl Arithmetic {
                 ));
             }
         }
+        let unset = |x: &Option<String>| x.clone().unwrap_or_else(|| "unset".into());
         for key in KERNEL_VARS {
             let b = self.kernel_env.get(key).cloned().flatten();
             let r = run.kernel_env.get(key).cloned().flatten();
-            if b != r {
-                let v = |x: &Option<String>| x.clone().unwrap_or_else(|| "unset".into());
-                out.push(format!(
-                    "{key}: {} in the baseline, {} in the run",
-                    v(&b),
-                    v(&r)
-                ));
-            }
+            differ(&mut out, key, (&b, &r), unset);
         }
         out
+    }
+}
+
+/// Adds `WHAT: B in the baseline, R in the run` to `out` when the baseline's value `B` and the
+/// run's `R` differ, each as `show` writes it.
+fn differ<T: PartialEq>(
+    out: &mut Vec<String>,
+    what: &str,
+    (base, run): (&T, &T),
+    show: impl Fn(&T) -> String,
+) {
+    if base != run {
+        out.push(format!(
+            "{what}: {} in the baseline, {} in the run",
+            show(base),
+            show(run)
+        ));
     }
 }
 
