@@ -174,6 +174,17 @@ fn ppo_sigma(core: &Core) -> Vec<f32> {
     mecbench_nn::nn::to_vec(&log_std(core).exp())
 }
 
+/// The consecutive column blocks of `t` along `dim`, of the widths `widths`, in order (views of
+/// `t`, nothing computed): an epoch's gathered rows cut into observations, actions, ...
+fn column_blocks<const N: usize>(t: &Tensor, dim: i64, widths: [usize; N]) -> [Tensor; N] {
+    let mut start = 0i64;
+    widths.map(|w| {
+        let block = t.narrow(dim, start, w as i64);
+        start += w as i64;
+        block
+    })
+}
+
 /// The standardised weighted advantages A_w (paper eq. 24) and the critic's returns of a
 /// rollout `ro` whose critic values are `values` (and `last_values` after its last step).
 fn targets(
@@ -307,14 +318,8 @@ impl OnPolicy for Ppo {
                 .collect();
             let size = (order.len() as i64).min(mb_size as i64);
             let shuffled = data.index_select(0, &Tensor::from_slice(&order).to_device(dev));
-            let mut start = 0i64;
-            let mut column = |w: usize| {
-                let t = shuffled.narrow(1, start, w as i64);
-                start += w as i64;
-                t
-            };
-            let (obs_e, act_e, logp_e, adv_e, ret_e) =
-                (column(od), column(ad), column(1), column(1), column(m));
+            let [obs_e, act_e, logp_e, adv_e, ret_e] =
+                column_blocks(&shuffled, 1, [od, ad, 1, 1, m]);
             for k in 0..order.len() as i64 / size {
                 let rows_k = |t: &Tensor| t.narrow(0, k * size, size);
                 let obs = rows_k(&obs_e);
@@ -415,14 +420,8 @@ impl OnPolicy for Ppo {
             let len = orders[0].len() as i64;
             let size = len.min(mb_size as i64);
             let shuffled = lockstep::gather_epoch(&data, &orders, rows);
-            let mut start = 0i64;
-            let mut column = |w: usize| {
-                let t = shuffled.narrow(2, start, w as i64);
-                start += w as i64;
-                t
-            };
-            let (obs_e, act_e, logp_e, adv_e, ret_e) =
-                (column(od), column(ad), column(1), column(1), column(m));
+            let [obs_e, act_e, logp_e, adv_e, ret_e] =
+                column_blocks(&shuffled, 2, [od, ad, 1, 1, m]);
             for k in 0..len / size {
                 let rows_k = |t: &Tensor| t.narrow(1, k * size, size);
                 let (mean, values) = pop.forward(&rows_k(&obs_e));
