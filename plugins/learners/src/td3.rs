@@ -539,6 +539,13 @@ mod tests {
         a
     }
 
+    /// A TD3 agent of `cfg` on the two-objective bandit under w = (0.5, 0.5), seed 1, with
+    /// libtorch on one thread.
+    fn balanced_bandit_agent(cfg: &Td3) -> Td3Agent {
+        tch::set_num_threads(1);
+        Td3Agent::new(cfg, &crate::testutil::bandit_ctx([0.5, 0.5], 1)).unwrap()
+    }
+
     #[test]
     fn config_defaults_and_validation() {
         let l: Box<dyn Learner> = serde_yaml::from_str("kind: td3").unwrap();
@@ -573,7 +580,6 @@ mod tests {
 
     #[test]
     fn actor_updates_are_delayed() {
-        tch::set_num_threads(1);
         let cfg = Td3 {
             policy_delay: 2,
             learning_starts: 8,
@@ -582,8 +588,7 @@ mod tests {
             hidden: vec![8],
             ..Td3::default()
         };
-        let ctx = crate::testutil::bandit_ctx([0.5, 0.5], 1);
-        let mut a = Td3Agent::new(&cfg, &ctx).unwrap();
+        let mut a = balanced_bandit_agent(&cfg);
         // 8 warm-up steps, then one update (update 1, odd): the actor and targets stay.
         a.train(&mut bandit_envs(), 1).unwrap();
         assert_eq!(a.core.updates, 1);
@@ -622,7 +627,6 @@ mod tests {
 
     #[test]
     fn learns_a_two_objective_bandit() {
-        tch::set_num_threads(1);
         let cfg = Td3 {
             learning_starts: 64,
             batch_size: 64,
@@ -631,8 +635,7 @@ mod tests {
             steps_per_iter: 1500,
             ..Td3::default()
         };
-        let ctx = crate::testutil::bandit_ctx([0.5, 0.5], 1);
-        let mut a = Td3Agent::new(&cfg, &ctx).unwrap();
+        let mut a = balanced_bandit_agent(&cfg);
         let rep = a.train(&mut bandit_envs(), 1).unwrap();
         let mut act = [0f32];
         a.act(&[1.0], true, &mut act);
