@@ -15,6 +15,67 @@ pub fn bench(args: &[&str]) -> Output {
         .expect("run bench")
 }
 
+/// A finished `bench` command: its exit code and its output as text. Shown, it is its stdout
+/// then its stderr, for assertion messages.
+pub struct Ran {
+    /// The exit code (`None`: killed by a signal).
+    pub code: Option<i32>,
+    /// Standard output.
+    pub out: String,
+    /// Standard error.
+    pub err: String,
+}
+
+impl std::fmt::Display for Ran {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}{}", self.out, self.err)
+    }
+}
+
+impl From<Output> for Ran {
+    fn from(o: Output) -> Ran {
+        Ran {
+            code: o.status.code(),
+            out: text(&o.stdout),
+            err: text(&o.stderr),
+        }
+    }
+}
+
+impl Ran {
+    /// Asserts that the command exited with `code` and that its stderr holds every one of
+    /// `needles`.
+    pub fn says_on_stderr(&self, code: i32, needles: &[&str]) -> &Ran {
+        assert_eq!(self.code, Some(code), "{self}");
+        for n in needles {
+            assert!(self.err.contains(n), "no {n:?} on stderr:\n{self}");
+        }
+        self
+    }
+
+    /// Asserts that the command exited with `code` and that its stdout holds every one of
+    /// `needles`.
+    pub fn says(&self, code: i32, needles: &[&str]) -> &Ran {
+        assert_eq!(self.code, Some(code), "{self}");
+        for n in needles {
+            assert!(self.out.contains(n), "no {n:?} on stdout:\n{self}");
+        }
+        self
+    }
+}
+
+/// Runs the `bench` binary with `args`: its exit code and output as text.
+pub fn bench_ran(args: &[&str]) -> Ran {
+    bench(args).into()
+}
+
+/// `bench compare RUN BASE EXTRA...`.
+pub fn compare(run: &Path, base: &Path, extra: &[&str]) -> Ran {
+    let mut args = vec!["compare", s(run), s(base)];
+    args.extend_from_slice(extra);
+    bench_ran(&args)
+}
+
 /// Output bytes as text.
 pub fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
@@ -45,6 +106,16 @@ pub fn run_into(suite: &Path, out: &Path, extra: &[&str]) -> Output {
     let mut args = vec!["run", s(suite), "--out", s(out), "--quiet"];
     args.extend_from_slice(extra);
     bench(&args)
+}
+
+/// Writes the suite `yaml` as `suite.yaml` into a new temporary directory and runs it there
+/// (`bench run suite.yaml --out out --quiet EXTRA...`): the directory (removed when dropped),
+/// its folder `out` and the run.
+pub fn run_in_tempdir(yaml: &str, extra: &[&str]) -> (tempfile::TempDir, PathBuf, Ran) {
+    let (tmp, suite) = suite_in_tempdir(yaml);
+    let out = tmp.path().join("out");
+    let ran = run_into(&suite, &out, extra).into();
+    (tmp, out, ran)
 }
 
 /// Runs the suite `yaml` through the library into `dir` on `jobs` threads, reporting to no one.
