@@ -7,7 +7,9 @@
 //! iteration, env steps per CPU second and the GEMM GFLOP/s the iteration's products amount to
 //! (FLOP counts from the shapes, docs/design.md).
 //!
-//! Run: `cargo bench -p mecbench-learners --bench arith`
+//! Run: `cargo bench -p mecbench-learners --bench arith [-- FILTER]` (only the lines whose
+//! name contains FILTER, e.g. `sac`). Baselines are made in the reproducible mode: set
+//! `ATEN_CPU_CAPABILITY=default MKL_CBWR=COMPATIBLE` to measure that.
 
 use mecbench_learners::{Ppo, Sac, Td3, Tdl};
 use mecbench_schedulers::Fcfs;
@@ -76,6 +78,15 @@ fn together(
     (cpu_s() - t) / (iters * n) as f64
 }
 
+/// The lines to run: those whose name contains the first argument (all without one).
+fn wanted(name: &str) -> bool {
+    let filter: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    filter.is_empty() || filter.iter().any(|f| name.contains(f.as_str()))
+}
+
 fn line(name: &str, s_per_iter: f64, steps: f64, gflop_per_iter: f64) {
     println!(
         "{name:<44} {:>9.1} ms {:>9.0} steps/cpu-s {:>7.1} GFLOP/s",
@@ -117,48 +128,62 @@ fn main() {
         ..Tdl::default()
     };
     let iters = 3;
-    line(
-        "ppo alone (4 envs)",
-        alone(&ppo, &f, od, 4, iters),
-        2048.0,
-        ppo_g,
-    );
-    line(
-        "ppo 5 in lockstep, per agent",
-        together(&ppo, &f, od, 4, 5, iters),
-        2048.0,
-        ppo_g,
-    );
-    line(
-        "ppo 3 in lockstep, per agent",
-        together(&ppo, &f, od, 4, 3, iters),
-        2048.0,
-        ppo_g,
-    );
-    line(
-        "tdl defaults alone (1 env)",
-        alone(&tdl, &f, od, 1, 2),
-        2048.0,
-        tdl_g,
-    );
-    line(
-        "tdl defaults 5 in lockstep, per agent",
-        together(&tdl, &f, od, 1, 5, 2),
-        2048.0,
-        tdl_g,
-    );
-    line(
-        "tdl defaults 3 in lockstep, per agent",
-        together(&tdl, &f, od, 1, 3, 2),
-        2048.0,
-        tdl_g,
-    );
-    line(
-        "tdl ppo-shaped alone (4 envs)",
-        alone(&tdl_ppo_shape, &f, od, 4, iters),
-        2048.0,
-        ppo_g,
-    );
+    if wanted("ppo alone (4 envs)") {
+        line(
+            "ppo alone (4 envs)",
+            alone(&ppo, &f, od, 4, iters),
+            2048.0,
+            ppo_g,
+        );
+    }
+    if wanted("ppo 5 in lockstep, per agent") {
+        line(
+            "ppo 5 in lockstep, per agent",
+            together(&ppo, &f, od, 4, 5, iters),
+            2048.0,
+            ppo_g,
+        );
+    }
+    if wanted("ppo 3 in lockstep, per agent") {
+        line(
+            "ppo 3 in lockstep, per agent",
+            together(&ppo, &f, od, 4, 3, iters),
+            2048.0,
+            ppo_g,
+        );
+    }
+    if wanted("tdl defaults alone (1 env)") {
+        line(
+            "tdl defaults alone (1 env)",
+            alone(&tdl, &f, od, 1, 2),
+            2048.0,
+            tdl_g,
+        );
+    }
+    if wanted("tdl defaults 5 in lockstep, per agent") {
+        line(
+            "tdl defaults 5 in lockstep, per agent",
+            together(&tdl, &f, od, 1, 5, 2),
+            2048.0,
+            tdl_g,
+        );
+    }
+    if wanted("tdl defaults 3 in lockstep, per agent") {
+        line(
+            "tdl defaults 3 in lockstep, per agent",
+            together(&tdl, &f, od, 1, 3, 2),
+            2048.0,
+            tdl_g,
+        );
+    }
+    if wanted("tdl ppo-shaped alone (4 envs)") {
+        line(
+            "tdl ppo-shaped alone (4 envs)",
+            alone(&tdl_ppo_shape, &f, od, 4, iters),
+            2048.0,
+            ppo_g,
+        );
+    }
     // Off-policy: 400 steps after a 256-step random warm-up, one update of batch 256 each.
     let steps = 400;
     let sac = Sac {
@@ -174,16 +199,31 @@ fn main() {
         ..Td3::default()
     };
     let sf = steps as f64;
-    line(
-        "sac alone (400 updates of 256)",
-        alone(&sac, &f, od, 1, 1),
-        sf,
-        0.046760 * sf,
-    );
-    line(
-        "td3 alone (400 updates of 256)",
-        alone(&td3, &f, od, 1, 1),
-        sf,
-        0.036094 * sf,
-    );
+    if wanted("sac alone (400 updates of 256)") {
+        line(
+            "sac alone (400 updates of 256)",
+            alone(&sac, &f, od, 1, 1),
+            sf,
+            0.046760 * sf,
+        );
+    }
+    if wanted("td3 alone (400 updates of 256)") {
+        line(
+            "td3 alone (400 updates of 256)",
+            alone(&td3, &f, od, 1, 1),
+            sf,
+            0.036094 * sf,
+        );
+    }
+    for n in [3usize, 2] {
+        for (name, learner, g) in [
+            ("sac", &sac as &dyn Learner, 0.046760),
+            ("td3", &td3 as &dyn Learner, 0.036094),
+        ] {
+            let label = format!("{name} {n} in lockstep, per agent");
+            if wanted(&label) {
+                line(&label, together(learner, &f, od, 1, n, 1), sf, g * sf);
+            }
+        }
+    }
 }

@@ -124,6 +124,47 @@ fn main() {
             us * 1e3 / (k * b * 64) as f64
         );
     }
+    // ReLU forward (`clamp_min`) and backward (`threshold_backward`) of the off-policy
+    // learners' hidden layers: alone (the twin critic, k = 2) and a lockstep population.
+    for &k in &[2i64, 6, 10] {
+        let x = Tensor::randn([k, 256, 64], opts);
+        let g = Tensor::randn([k, 256, 64], opts);
+        let n = (k * 256 * 64) as f64;
+        let (_, fwd) = rate(1.0, || {
+            let _ = x.relu();
+        });
+        let (_, bwd) = rate(1.0, || {
+            let _ = g.threshold_backward(&x, 0.0);
+        });
+        let m = x.gt(0.0).to_kind(Kind::Float);
+        let (_, mask) = rate(1.0, || {
+            let _ = x.gt(0.0).to_kind(Kind::Float);
+        });
+        let (_, mul) = rate(1.0, || {
+            let _ = &g * &m;
+        });
+        let zero = Tensor::zeros([1], opts);
+        let (_, wh) = rate(1.0, || {
+            let _ = g.where_self(&x.gt(0.0), &zero);
+        });
+        let xg = x.set_requires_grad(true);
+        let (_, ours) = rate(1.0, || {
+            let _ = mecbench_nn::nn::relu(&xg);
+        });
+        let (_, ours_ng) = rate(1.0, || {
+            let _ = tch::no_grad(|| mecbench_nn::nn::relu(&x));
+        });
+        println!(
+            "relu of [{k}, 256, 64]: nn::relu forward {ours:.2} us (no gradient {ours_ng:.2} us)"
+        );
+        println!(
+            "relu of [{k}, 256, 64]: forward {fwd:.2} us ({:.2} ns a value), backward {bwd:.2} \
+             us ({:.2} ns); as a mask: (x > 0) as float {mask:.2} us, times the mask {mul:.2} \
+             us, where(x > 0, g, 0) {wh:.2} us",
+            fwd * 1e3 / n,
+            bwd * 1e3 / n
+        );
+    }
     // The cost of one tiny call (the per-call overhead).
     let t = Tensor::randn([4], opts);
     let (_, us) = rate(1.0, || {

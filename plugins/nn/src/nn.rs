@@ -59,10 +59,7 @@ impl Module for Mlp {
         for (i, l) in self.layers.iter().enumerate() {
             x = l.forward(&x);
             if i < last {
-                x = match self.act {
-                    Activation::Tanh => x.tanh(),
-                    Activation::Relu => x.relu(),
-                };
+                x = activate(&x, self.act);
             }
         }
         x
@@ -131,13 +128,60 @@ pub fn stacked_forward(layers: &[(Tensor, Tensor)], xs: &Tensor, act: Activation
     for (i, (w, b)) in layers.iter().enumerate() {
         x = b.baddbmm(&x, w, 1.0, 1.0);
         if i < last {
-            x = match act {
-                Activation::Tanh => x.tanh(),
-                Activation::Relu => x.relu(),
-            };
+            x = activate(&x, act);
         }
     }
     x
+}
+
+/// The hidden activation `act` of `x`: `tanh`, or [`relu`].
+pub fn activate(x: &Tensor, act: Activation) -> Tensor {
+    match act {
+        Activation::Tanh => x.tanh(),
+        Activation::Relu => relu(x),
+    }
+}
+
+/// ReLU, max(x, 0), with the values and gradients of libtorch's `relu` but not its kernels on
+/// the CPU: there it is `x * mask`, the mask `x > 0` (1 or 0) computed here, so that the
+/// backward pass is one multiplication by the mask instead of `threshold_backward`. Measured
+/// (docs/design.md, "Arithmetic limit"): in the reproducible mode (`ATEN_CPU_CAPABILITY=default`)
+/// libtorch's relu costs 0.9 ns a value forward and 2 to 7 ns backward (its portable kernels
+/// are scalar), against 0.3 ns a value each way here. The result is the same number as `relu`
+/// gives (x times 1 is x, times 0 is a zero, -0 for a negative x, which adds and multiplies as
+/// +0 does), and so is the gradient; a tensor that needs no gradient gets max(x, 0) at once.
+/// Other devices and kinds, and a gradient-tracked `x` holding -inf, take libtorch's `relu`.
+pub fn relu(x: &Tensor) -> Tensor {
+    if x.device() != Device::Cpu || x.kind() != Kind::Float || x.numel() == 0 {
+        return x.relu();
+    }
+    let n = x.numel();
+    let mut v = vec![0f32; n];
+    if x.is_contiguous() {
+        x.copy_data(&mut v, n);
+    } else {
+        x.contiguous().copy_data(&mut v, n);
+    }
+    let size = x.size();
+    if x.requires_grad() {
+        // One pass (vectorised): the mask, and whether any value is -inf, which would give
+        // -inf * 0 = NaN where relu gives 0.
+        let mut inf = 0u32;
+        for a in v.iter_mut() {
+            inf |= u32::from(a.to_bits() == f32::NEG_INFINITY.to_bits());
+            *a = f32::from(u8::from(*a > 0.0));
+        }
+        if inf != 0 {
+            return x.relu();
+        }
+        x * Tensor::from_slice(&v).view(size.as_slice())
+    } else {
+        for a in v.iter_mut() {
+            // NaN stays NaN, as in relu.
+            *a = if *a <= 0.0 { 0.0 } else { *a };
+        }
+        Tensor::from_slice(&v).view(size.as_slice())
+    }
 }
 
 /// Overwrites every variable of `vs` from `rng`, in name order so the result is reproducible:
@@ -391,6 +435,59 @@ mod tests {
         // Initial weights within PyTorch's +-1/sqrt(fan_in), fan_in the layer's input width.
         assert!(vars["q.l0.weight"].abs().max().double_value(&[]) <= 0.5);
         assert!(vars["q.l1.weight"].abs().max().double_value(&[]) <= (1.0f64 / 5.0).sqrt());
+    }
+
+    /// The values of `t` with every zero as +0 (the sign of a zero is the one thing in which
+    /// [`relu`] may differ from libtorch's).
+    fn bits(t: &Tensor) -> Vec<u32> {
+        to_vec(t)
+            .into_iter()
+            .map(|x| if x == 0.0 { 0 } else { x.to_bits() })
+            .collect()
+    }
+
+    #[test]
+    fn relu_gives_libtorchs_values_and_gradients_bit_for_bit() {
+        // Stacked hidden layers of a lockstep population, with exact zeros, a NaN and
+        // non-contiguous input; forward without gradient, and forward + backward through a
+        // following product and a loss, against x.relu() on the same numbers.
+        let mut rng = SimRng::seed_from_u64(4);
+        let mut v: Vec<f32> = (0..6 * 40 * 16)
+            .map(|_| rng.random_range(-2.0f32..2.0))
+            .collect();
+        v[3] = 0.0;
+        v[17] = -0.0;
+        let x0 = Tensor::from_slice(&v).view([6, 40, 16]);
+        let w = Tensor::from_slice(
+            &(0..6 * 16 * 5)
+                .map(|_| rng.random_range(-1.0f32..1.0))
+                .collect::<Vec<_>>(),
+        )
+        .view([6, 16, 5]);
+        for x in [
+            x0.shallow_clone(),
+            x0.transpose(1, 2).contiguous().transpose(1, 2),
+        ] {
+            tch::no_grad(|| assert_eq!(bits(&relu(&x)), bits(&x.relu())));
+            let run = |mine: bool| {
+                let xg = x.detach().copy().set_requires_grad(true);
+                let h = if mine { relu(&xg) } else { xg.relu() };
+                let y = h.bmm(&w);
+                let loss = (&y * &y).sum(Kind::Float);
+                loss.backward();
+                (bits(&y), bits(&xg.grad()))
+            };
+            let (ours, theirs) = (run(true), run(false));
+            assert_eq!(ours.0, theirs.0, "forward");
+            assert_eq!(ours.1, theirs.1, "gradient");
+            // Zeros in the gradient where x <= 0 (about half of it): the mask did its work.
+            let zeros = ours.1.iter().filter(|b| **b == 0).count();
+            assert!(zeros > ours.1.len() / 3, "{zeros} zeros");
+        }
+        let nan = Tensor::from_slice(&[f32::NAN, -1.0, 2.0]);
+        tch::no_grad(|| assert!(to_vec(&relu(&nan))[0].is_nan()));
+        let inf = Tensor::from_slice(&[f32::NEG_INFINITY, 1.0]).set_requires_grad(true);
+        assert_eq!(to_vec(&relu(&inf)), vec![0.0, 1.0]);
     }
 
     #[test]
