@@ -1,5 +1,6 @@
 //! The UAV-MEC environment of `docs/env-model.md`: configuration, physics and the simulator.
 
+mod buffers;
 mod config;
 mod feasible;
 pub mod physics;

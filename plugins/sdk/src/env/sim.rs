@@ -1,5 +1,6 @@
 //! The slot-by-slot simulator of env-model.md section 2.
 
+use super::buffers::{BufferedTask, GdBuffers};
 use super::physics::Physics;
 use super::{ActionMode, AlphaMode, BitsFeature, BoundaryMode, EnvConfig, MinSpeed};
 use crate::geometry::{self, pos, Position};
@@ -9,7 +10,6 @@ use crate::scheduler::{is_permutation, QueuedTask, Scheduler};
 use crate::trajectory::MapContext;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
 use std::sync::Arc;
 use thiserror::Error;
 
@@ -82,22 +82,6 @@ impl EpisodeStats {
     }
 }
 
-#[derive(Clone, Copy, Debug)]
-struct BufferedTask {
-    generated_s: f64,
-    bits_left: f64,
-    work_s: f64,
-    /// Time this task's bits have been on the air so far (s): its D^G2A once the last bit is
-    /// sent. Slots in which its GD does not transmit do not count (env-model.md, step 4).
-    tx_s: f64,
-}
-
-#[derive(Clone, Debug, Default)]
-struct GdBuffer {
-    tasks: VecDeque<BufferedTask>,
-    bits: f64,
-}
-
 /// A task that has started on the CPU and had not completed at the current slot's start.
 #[derive(Clone, Copy, Debug)]
 struct Running {
@@ -110,15 +94,21 @@ struct Running {
 ///
 /// The GD map is fixed by the map seed given to [`UavMecEnv::new`]; [`UavMecEnv::reset`] starts
 /// an episode (UAV start, arrivals, the scheduler's draws) from an episode seed.
+///
+/// A clone is a second simulator on the same map, in the same state, that shares the first's
+/// configuration, physics constants and GD positions (read-only, behind `Arc`s): copies of one
+/// cell (a vector environment) then hold only their episode state, and the constants every
+/// slot reads stay in one place in the cache.
+#[derive(Clone)]
 pub struct UavMecEnv {
-    cfg: EnvConfig,
-    phys: Physics,
+    cfg: Arc<EnvConfig>,
+    phys: Arc<Physics>,
     scheduler: Arc<dyn Scheduler>,
-    gd_pos: Vec<Position>,
+    gd_pos: Arc<[Position]>,
     slot: usize,
     uav: Position,
     start: Position,
-    gds: Vec<GdBuffer>,
+    gds: GdBuffers,
     queue: Vec<QueuedTask>,
     cpu_free_s: f64,
     running: Option<Running>,
@@ -162,15 +152,15 @@ impl UavMecEnv {
             MinSpeed::Endurance => phys.max_endurance_speed(cfg.max_speed_mps) * cfg.slot_s,
         };
         UavMecEnv {
-            phys,
+            phys: Arc::new(phys),
             min_move_m,
             last_heading: 0.0,
             scheduler,
-            gd_pos,
+            gd_pos: gd_pos.into(),
             slot: 0,
             uav: Position::origin(),
             start: Position::origin(),
-            gds: vec![GdBuffer::default(); n],
+            gds: GdBuffers::new(n),
             queue: Vec::with_capacity(64),
             cpu_free_s: 0.0,
             running: None,
@@ -186,7 +176,7 @@ impl UavMecEnv {
             eligible: Vec::with_capacity(n),
             active: Vec::with_capacity(n),
             deduct_s: 0.0,
-            cfg,
+            cfg: Arc::new(cfg),
         }
     }
 
@@ -208,10 +198,7 @@ impl UavMecEnv {
         self.start = self.uav;
         self.last_heading = 0.0;
         self.slot = 0;
-        for g in &mut self.gds {
-            g.tasks.clear();
-            g.bits = 0.0;
-        }
+        self.gds.clear();
         self.queue.clear();
         self.cpu_free_s = 0.0;
         self.running = None;
@@ -267,7 +254,7 @@ impl UavMecEnv {
 
     /// Number of tasks waiting in GD `i`'s buffer.
     pub fn buffered_tasks(&self, i: usize) -> usize {
-        self.gds[i].tasks.len()
+        self.gds.len(i)
     }
 
     /// Number of tasks in the UAV queue, not yet started.
@@ -282,14 +269,14 @@ impl UavMecEnv {
 
     /// True when GD `i` has a task waiting and lies inside the coverage disc.
     pub fn is_eligible(&self, i: usize) -> bool {
-        !self.gds[i].tasks.is_empty() && self.horizontal_distance(i) <= self.phys.coverage_radius_m
+        !self.gds.is_empty(i) && self.horizontal_distance(i) <= self.phys.coverage_radius_m
     }
 
     /// The nearest eligible GD, if any (ties by index).
     pub fn nearest_eligible(&self) -> Option<usize> {
         let mut best: Option<(f64, usize)> = None;
         for i in 0..self.gd_pos.len() {
-            if self.gds[i].tasks.is_empty() {
+            if self.gds.is_empty(i) {
                 continue;
             }
             let d = self.horizontal_distance(i);
@@ -330,16 +317,16 @@ impl UavMecEnv {
         out[4] = ((self.cpu_free_s - t0).max(0.0) / c.slot_s).min(1.0) as f32;
         let n = self.gd_pos.len();
         let (bits_scale, bits_log) = (c.bits_scale_bits(), c.bits_feature() == BitsFeature::Log);
-        for (i, g) in self.gds.iter().enumerate() {
-            let age = g
-                .tasks
-                .front()
-                .map_or(0.0, |h| (t0 - h.generated_s) / horizon);
-            out[5 + 2 * i] = age as f32;
-            out[6 + 2 * i] = if bits_log {
-                (g.bits / bits_scale).ln_1p()
+        for (o, (bits, head_s)) in out[5..5 + 2 * n]
+            .chunks_exact_mut(2)
+            .zip(self.gds.summaries())
+        {
+            let age = head_s.map_or(0.0, |h| (t0 - h) / horizon);
+            o[0] = age as f32;
+            o[1] = if bits_log {
+                (bits / bits_scale).ln_1p()
             } else {
-                (g.bits / bits_scale).min(1.0)
+                (bits / bits_scale).min(1.0)
             } as f32;
         }
         let mut next = 5 + 2 * n;
@@ -375,7 +362,7 @@ impl UavMecEnv {
     fn nearest_with_work(&self) -> Option<(f64, usize)> {
         let mut best: Option<(f64, usize)> = None;
         for i in 0..self.gd_pos.len() {
-            if self.gds[i].tasks.is_empty() {
+            if self.gds.is_empty(i) {
                 continue;
             }
             let d = self.horizontal_distance(i);
@@ -431,10 +418,10 @@ impl UavMecEnv {
         let k_wanted = (alpha * n as f64 + 0.5).floor() as usize;
         self.eligible.clear();
         for i in 0..n {
-            if let Some(h) = self.gds[i].tasks.front() {
+            if let Some(h) = self.gds.head_generated_s(i) {
                 let d = self.horizontal_distance(i);
                 if d <= self.phys.coverage_radius_m {
-                    self.eligible.push((h.generated_s, d, i));
+                    self.eligible.push((h, d, i));
                 }
             }
         }
@@ -488,20 +475,23 @@ impl UavMecEnv {
     fn arrivals(&mut self) {
         let c = &self.cfg;
         let t0 = self.slot as f64 * c.slot_s;
-        for g in &mut self.gds {
+        for i in 0..self.gds.gds() {
             if self.arrivals_rng.random::<f64>() < c.arrival_prob {
                 let bits = c.task_bits.min
                     + self.arrivals_rng.random::<f64>() * (c.task_bits.max - c.task_bits.min);
                 let mu = c.cycles_per_bit.min
                     + self.arrivals_rng.random::<f64>()
                         * (c.cycles_per_bit.max - c.cycles_per_bit.min);
-                g.tasks.push_back(BufferedTask {
-                    generated_s: t0,
-                    bits_left: bits,
-                    work_s: bits * mu / c.cpu_hz,
-                    tx_s: 0.0,
-                });
-                g.bits += bits;
+                self.gds.push_back(
+                    i,
+                    BufferedTask {
+                        generated_s: t0,
+                        bits_left: bits,
+                        work_s: bits * mu / c.cpu_hz,
+                        tx_s: 0.0,
+                    },
+                );
+                *self.gds.bits_mut(i) += bits;
                 self.outstanding += 1;
                 self.stats.generated += 1;
             }
@@ -613,19 +603,19 @@ impl UavMecEnv {
             let mut dt = t1 - cursor;
             for &(i, sig) in &self.active {
                 let rate = self.phys.rate_bps(sig, total - sig);
-                dt = dt.min(self.gds[i].bits / rate);
+                dt = dt.min(self.gds.bits(i) / rate);
             }
             for k in 0..self.active.len() {
                 let (i, sig) = self.active[k];
                 let rate = self.phys.rate_bps(sig, total - sig);
                 // The GD (or GDs) whose buffer set `dt` empties now, whatever rounding says.
-                let empties = self.gds[i].bits / rate <= dt;
+                let empties = self.gds.bits(i) / rate <= dt;
                 self.stream(i, rate, cursor, dt, empties);
             }
             rx_time += dt * self.active.len() as f64;
             cursor += dt;
             let gds = &self.gds;
-            self.active.retain(|&(i, _)| !gds[i].tasks.is_empty());
+            self.active.retain(|&(i, _)| !gds.is_empty(i));
         }
         rx_time
     }
@@ -636,15 +626,15 @@ impl UavMecEnv {
     fn stream(&mut self, i: usize, rate: f64, cursor: f64, dt: f64, empties: bool) {
         let mut budget = rate * dt;
         let mut used_s = 0.0;
-        let g = &mut self.gds[i];
-        while let Some(head) = g.tasks.front_mut() {
+        let g = &mut self.gds;
+        while let Some(head) = g.front_mut(i) {
             if empties || head.bits_left <= budget * (1.0 + 1e-12) {
                 let began = used_s;
                 used_s = (used_s + head.bits_left / rate).min(dt);
                 budget -= head.bits_left;
                 let arrival = cursor + used_s;
-                let t = g.tasks.pop_front().expect("head exists");
-                g.bits -= t.bits_left;
+                let t = g.pop_front(i).expect("head exists");
+                *g.bits_mut(i) -= t.bits_left;
                 self.stats.uploaded += 1;
                 self.stats.g2a_sum_s += t.tx_s + (used_s - began);
                 self.queue.push(QueuedTask {
@@ -658,15 +648,18 @@ impl UavMecEnv {
             } else {
                 head.bits_left -= budget;
                 head.tx_s += dt - used_s;
-                g.bits -= budget;
+                *g.bits_mut(i) -= budget;
                 break;
             }
         }
-        if g.tasks.is_empty() {
-            g.bits = 0.0;
-        } else if g.bits < g.tasks[0].bits_left {
-            // Rounding drift in the running total: recount it.
-            g.bits = g.tasks.iter().map(|t| t.bits_left).sum();
+        match g.front(i) {
+            None => *g.bits_mut(i) = 0.0,
+            Some(head) if g.bits(i) < head.bits_left => {
+                // Rounding drift in the running total: recount it.
+                let sum = g.iter(i).map(|t| t.bits_left).sum();
+                *g.bits_mut(i) = sum;
+            }
+            Some(_) => {}
         }
     }
 
@@ -812,8 +805,8 @@ mod tests {
         let horizon = e.cfg.slots as f64 * e.cfg.slot_s;
         let mut sum = 0.0;
         let mut n = 0;
-        for g in &e.gds {
-            for t in &g.tasks {
+        for i in 0..e.gds.gds() {
+            for t in e.gds.iter(i) {
                 sum += horizon - t.generated_s;
                 n += 1;
             }
@@ -1319,7 +1312,7 @@ mod tests {
             assert!((obs[5 + 6 + 2 * i] as f64 - (g[0] - p[0]) / 1000.0).abs() < 1e-6);
             // A fresh task has age 0; its bits show in the buffer column.
             assert_eq!(obs[5 + 2 * i], 0.0);
-            let bits = e.gds[i].bits;
+            let bits = e.gds.bits(i);
             assert!((obs[6 + 2 * i] as f64 - bits / 20e6).abs() < 1e-6);
         }
     }
@@ -1526,7 +1519,7 @@ mod tests {
         };
         let mut e = env(&cfg, 1);
         e.reset(1);
-        e.gd_pos = vec![pos(590.0, 500.0), pos(500.0, 450.0), pos(900.0, 900.0)];
+        e.gd_pos = vec![pos(590.0, 500.0), pos(500.0, 450.0), pos(900.0, 900.0)].into();
         e.uav = pos(500.0, 500.0);
         let mut obs = vec![0f32; e.obs_dim()];
         assert_eq!(obs.len(), 5 + 2 * 3 + 4);
@@ -1539,17 +1532,16 @@ mod tests {
         assert_eq!(&obs[11..15], &[0.0, -0.05, 1.0, 1.0]);
         // Without GD 1's task the nearest with work is GD 0, 90 m east: still covered (the
         // coverage radius 100 tan(pi/4) is a hair under 100 m in floating point).
-        e.gds[1].tasks.clear();
-        e.gds[1].bits = 0.0;
+        e.gds.clear_gd(1);
         e.observe(&mut obs);
         assert_eq!(&obs[11..15], &[0.09, 0.0, 1.0, 1.0]);
         assert_eq!(obs[8], 0.0);
         // GD 2 alone: 400 m east and north, outside the coverage disc.
-        e.gds[0].tasks.clear();
+        e.gds.clear_gd(0);
         e.observe(&mut obs);
         assert_eq!(&obs[11..15], &[0.4, 0.4, 1.0, 0.0]);
         // No work anywhere: all zero.
-        e.gds[2].tasks.clear();
+        e.gds.clear_gd(2);
         e.observe(&mut obs);
         assert_eq!(&obs[11..15], &[0.0; 4]);
         // With the GD positions too, the nearest-GD block comes after them.
@@ -1643,7 +1635,7 @@ mod tests {
                         let mut el: Vec<(f64, f64, usize)> = (0..e.gd_pos.len())
                             .filter(|&i| e.is_eligible(i))
                             .map(|i| {
-                                let h = e.gds[i].tasks.front().expect("eligible");
+                                let h = e.gds.front(i).expect("eligible");
                                 (h.generated_s, e.horizontal_distance(i), i)
                             })
                             .collect();
@@ -1670,7 +1662,7 @@ mod tests {
                             multi_slots += usize::from(k > 1);
                         }
                         // How many GDs' buffered-bits feature sits at the paper's 20 Mbit clip.
-                        saturated += e.gds.iter().filter(|g| g.bits >= 20e6).count();
+                        saturated += (0..e.gds.gds()).filter(|&i| e.gds.bits(i) >= 20e6).count();
                         let out = e.step(a).expect("step");
                         pen += usize::from(out.penalised);
                         if !reached && out.penalised {
