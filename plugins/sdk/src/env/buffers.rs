@@ -17,9 +17,9 @@ pub(super) struct BufferedTask {
 
 /// What a slot reads of one GD, and where its ring's tasks are.
 #[derive(Clone, Copy, Debug, Default)]
-struct GdHead {
+pub(super) struct GdHead {
     /// The buffer's bits (a running total of the tasks' `bits_left`).
-    bits: f64,
+    pub(super) bits: f64,
     /// The head task's generation time (s); meaningless when `len` is 0.
     head_generated_s: f64,
     /// Index of the head task in the GD's ring.
@@ -35,10 +35,25 @@ const INITIAL_CAPACITY: usize = 8;
 #[derive(Clone, Debug)]
 pub(super) struct GdBuffers {
     heads: Vec<GdHead>,
-    /// GD `i`'s ring is `tasks[i * cap..(i + 1) * cap]`, its head at `heads[i].start`.
+    /// GD `i`'s ring is `tasks[i * stride..i * stride + cap]`, its head at `heads[i].start`.
     tasks: Vec<BufferedTask>,
     /// Tasks per ring, a power of two.
     cap: usize,
+    /// Tasks from one ring's start to the next's: `cap` and a cache line more, so that the
+    /// rings' same positions do not fall a power of two apart (which would put the GDs' tails,
+    /// which advance together, in the same cache set).
+    stride: usize,
+}
+
+/// Tasks in a cache line's padding between rings.
+const PAD: usize = 64 / std::mem::size_of::<BufferedTask>();
+
+impl GdHead {
+    /// The head task's generation time, if the buffer holds a task.
+    #[inline]
+    pub(super) fn head_generated_s(&self) -> Option<f64> {
+        (self.len > 0).then_some(self.head_generated_s)
+    }
 }
 
 impl GdBuffers {
@@ -46,8 +61,9 @@ impl GdBuffers {
     pub(super) fn new(n: usize) -> GdBuffers {
         GdBuffers {
             heads: vec![GdHead::default(); n],
-            tasks: vec![BufferedTask::default(); n * INITIAL_CAPACITY],
+            tasks: vec![BufferedTask::default(); n * (INITIAL_CAPACITY + PAD)],
             cap: INITIAL_CAPACITY,
+            stride: INITIAL_CAPACITY + PAD,
         }
     }
 
@@ -100,17 +116,15 @@ impl GdBuffers {
         (h.len > 0).then_some(h.head_generated_s)
     }
 
-    /// Per GD in order, its bits and its head task's generation time (if any): what the
-    /// observation reads.
-    pub(super) fn summaries(&self) -> impl Iterator<Item = (f64, Option<f64>)> + '_ {
-        self.heads
-            .iter()
-            .map(|h| (h.bits, (h.len > 0).then_some(h.head_generated_s)))
+    /// Every GD's figures, in GD order: what the observation reads.
+    pub(super) fn heads(&self) -> &[GdHead] {
+        &self.heads
     }
 
     /// Index in `tasks` of the `k`-th task of GD `i`'s ring.
+    #[inline]
     fn slot(&self, i: usize, k: usize) -> usize {
-        i * self.cap + ((self.heads[i].start as usize + k) & (self.cap - 1))
+        i * self.stride + ((self.heads[i].start as usize + k) & (self.cap - 1))
     }
 
     /// GD `i`'s head task, to update in place.
@@ -132,18 +146,21 @@ impl GdBuffers {
         (0..self.len(i)).map(move |k| &self.tasks[self.slot(i, k)])
     }
 
-    /// Appends `task` to GD `i`'s buffer (its bits are the caller's to add).
-    pub(super) fn push_back(&mut self, i: usize, task: BufferedTask) {
+    /// Appends `task` to GD `i`'s buffer and adds `bits` to its total.
+    #[inline]
+    pub(super) fn push_back(&mut self, i: usize, task: BufferedTask, bits: f64) {
         if self.heads[i].len as usize == self.cap {
             self.grow();
         }
-        let h = self.heads[i];
+        let (cap, stride) = (self.cap, self.stride);
+        let h = &mut self.heads[i];
         if h.len == 0 {
-            self.heads[i].head_generated_s = task.generated_s;
+            h.head_generated_s = task.generated_s;
         }
-        let s = self.slot(i, h.len as usize);
+        let s = i * stride + ((h.start + h.len) as usize & (cap - 1));
+        h.len += 1;
+        h.bits += bits;
         self.tasks[s] = task;
-        self.heads[i].len += 1;
     }
 
     /// Removes GD `i`'s head task (its bits are the caller's to take off).
@@ -163,17 +180,21 @@ impl GdBuffers {
     }
 
     /// Doubles every ring, each GD's tasks moved to the start of its new ring in order.
+    #[cold]
+    #[inline(never)]
     fn grow(&mut self) {
         let cap = 2 * self.cap;
-        let mut tasks = vec![BufferedTask::default(); self.heads.len() * cap];
+        let stride = cap + PAD;
+        let mut tasks = vec![BufferedTask::default(); self.heads.len() * stride];
         for i in 0..self.heads.len() {
             for k in 0..self.len(i) {
-                tasks[i * cap + k] = self.tasks[self.slot(i, k)];
+                tasks[i * stride + k] = self.tasks[self.slot(i, k)];
             }
             self.heads[i].start = 0;
         }
         self.tasks = tasks;
         self.cap = cap;
+        self.stride = stride;
     }
 }
 
@@ -210,7 +231,7 @@ mod tests {
             let push_p = if i == 0 && step < 10_000 { 0.7 } else { 0.45 };
             if rng.random::<f64>() < push_p {
                 let t = task(step as f64);
-                b.push_back(i, t);
+                b.push_back(i, t, 1.0);
                 d[i].push_back(t);
                 pushes += 1;
             } else {
@@ -245,6 +266,7 @@ mod tests {
         // The checks ran through growth and wrapping.
         assert!(b.cap >= 512, "cap {}", b.cap);
         assert!(pushes > 8_000 && pops > 8_000, "{pushes} {pops}");
+        assert!(b.bits(0) > 8_000.0);
         b.clear();
         assert!((0..5).all(|g| b.is_empty(g) && b.bits(g) == 0.0));
     }

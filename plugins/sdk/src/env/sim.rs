@@ -317,16 +317,13 @@ impl UavMecEnv {
         out[4] = ((self.cpu_free_s - t0).max(0.0) / c.slot_s).min(1.0) as f32;
         let n = self.gd_pos.len();
         let (bits_scale, bits_log) = (c.bits_scale_bits(), c.bits_feature() == BitsFeature::Log);
-        for (o, (bits, head_s)) in out[5..5 + 2 * n]
-            .chunks_exact_mut(2)
-            .zip(self.gds.summaries())
-        {
-            let age = head_s.map_or(0.0, |h| (t0 - h) / horizon);
+        for (o, g) in out[5..5 + 2 * n].chunks_exact_mut(2).zip(self.gds.heads()) {
+            let age = g.head_generated_s().map_or(0.0, |h| (t0 - h) / horizon);
             o[0] = age as f32;
             o[1] = if bits_log {
-                (bits / bits_scale).ln_1p()
+                (g.bits / bits_scale).ln_1p()
             } else {
-                (bits / bits_scale).min(1.0)
+                (g.bits / bits_scale).min(1.0)
             } as f32;
         }
         let mut next = 5 + 2 * n;
@@ -490,8 +487,8 @@ impl UavMecEnv {
                         work_s: bits * mu / c.cpu_hz,
                         tx_s: 0.0,
                     },
+                    bits,
                 );
-                *self.gds.bits_mut(i) += bits;
                 self.outstanding += 1;
                 self.stats.generated += 1;
             }

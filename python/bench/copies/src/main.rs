@@ -3,7 +3,7 @@
 //! constants, 10 GDs, FCFS, map seed 1, a cycle of 256 random actions, a reset at the episode
 //! end) and 1, 16, 256 and 1024 copies stepped in turn as the vector environment steps them
 //! (each copy's step, then its observation into its row of one buffer), and prints each
-//! figure's median in ns per slot per copy and its ratio to the single slot.
+//! figure's median in ns of CPU time per slot per copy and its ratio to the single slot.
 //!
 //! `mecbench-copies run COPIES SLOTS [observe]`: steps COPIES copies SLOTS slots each and
 //! prints nothing but a checksum: the fixed workload a cache simulator (valgrind's cachegrind)
@@ -19,7 +19,6 @@ use mecbench_sdk::rand::{Rng, SeedableRng};
 use mecbench_sdk::{EnvConfig, Scheduler, SimRng, UavMecEnv};
 use std::hint::black_box;
 use std::sync::Arc;
-use std::time::Instant;
 
 /// The timings' cycle of 256 random actions (seed 7), as `cargo bench --bench slot`'s.
 fn actions() -> Vec<[f64; 3]> {
@@ -37,9 +36,10 @@ fn copies(n: usize) -> Vec<UavMecEnv> {
         gds: 10,
         ..EnvConfig::default()
     };
-    let mut envs: Vec<UavMecEnv> = (0..n)
-        .map(|_| UavMecEnv::new(&cfg, 1, sched.clone()))
-        .collect();
+    // Clones of one simulator, as the vector environment makes them: they share its
+    // configuration and map.
+    let first = UavMecEnv::new(&cfg, 1, sched);
+    let mut envs: Vec<UavMecEnv> = vec![first; n];
     for (k, e) in envs.iter_mut().enumerate() {
         e.reset(k as u64 + 1);
     }
@@ -53,7 +53,7 @@ fn run(envs: &mut [UavMecEnv], slots: u64, observe: bool, acts: &[[f64; 3]]) -> 
     let mut obs = vec![0f32; od * envs.len()];
     let mut episode = envs.len() as u64;
     let (mut i, mut sum) = (0usize, 0.0);
-    let t = Instant::now();
+    let t = cpu_time();
     for _ in 0..slots {
         for (k, e) in envs.iter_mut().enumerate() {
             if e.is_done() {
@@ -68,9 +68,21 @@ fn run(envs: &mut [UavMecEnv], slots: u64, observe: bool, acts: &[[f64; 3]]) -> 
             }
         }
     }
-    let s = t.elapsed().as_secs_f64() / (slots * envs.len() as u64) as f64;
+    let s = (cpu_time() - t) / (slots * envs.len() as u64) as f64;
     black_box(&obs);
     (s, sum)
+}
+
+/// This thread's CPU time (s): the timings count the time the thread ran, not the time other
+/// processes on a shared machine held its core.
+fn cpu_time() -> f64 {
+    let mut t = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes the timespec it is given.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
 fn median(v: &mut [f64]) -> f64 {
