@@ -35,18 +35,14 @@ const INITIAL_CAPACITY: usize = 8;
 #[derive(Clone, Debug)]
 pub(super) struct GdBuffers {
     heads: Vec<GdHead>,
-    /// GD `i`'s ring is `tasks[i * stride..i * stride + cap]`, its head at `heads[i].start`.
+    /// The rings, interleaved: position `k` of GD `i`'s ring is `tasks[k * n + i]` (n GDs),
+    /// its head at position `heads[i].start`. The GDs' tails, which advance at about the same
+    /// pace (one task per arrival), then lie near each other: a slot's arrivals write into a
+    /// few pages, not one per GD.
     tasks: Vec<BufferedTask>,
     /// Tasks per ring, a power of two.
     cap: usize,
-    /// Tasks from one ring's start to the next's: `cap` and a cache line more, so that the
-    /// rings' same positions do not fall a power of two apart (which would put the GDs' tails,
-    /// which advance together, in the same cache set).
-    stride: usize,
 }
-
-/// Tasks in a cache line's padding between rings.
-const PAD: usize = 64 / std::mem::size_of::<BufferedTask>();
 
 impl GdHead {
     /// The head task's generation time, if the buffer holds a task.
@@ -61,9 +57,8 @@ impl GdBuffers {
     pub(super) fn new(n: usize) -> GdBuffers {
         GdBuffers {
             heads: vec![GdHead::default(); n],
-            tasks: vec![BufferedTask::default(); n * (INITIAL_CAPACITY + PAD)],
+            tasks: vec![BufferedTask::default(); n * INITIAL_CAPACITY],
             cap: INITIAL_CAPACITY,
-            stride: INITIAL_CAPACITY + PAD,
         }
     }
 
@@ -124,7 +119,7 @@ impl GdBuffers {
     /// Index in `tasks` of the `k`-th task of GD `i`'s ring.
     #[inline]
     fn slot(&self, i: usize, k: usize) -> usize {
-        i * self.stride + ((self.heads[i].start as usize + k) & (self.cap - 1))
+        ((self.heads[i].start as usize + k) & (self.cap - 1)) * self.heads.len() + i
     }
 
     /// GD `i`'s head task, to update in place.
@@ -152,12 +147,12 @@ impl GdBuffers {
         if self.heads[i].len as usize == self.cap {
             self.grow();
         }
-        let (cap, stride) = (self.cap, self.stride);
+        let (cap, n) = (self.cap, self.heads.len());
         let h = &mut self.heads[i];
         if h.len == 0 {
             h.head_generated_s = task.generated_s;
         }
-        let s = i * stride + ((h.start + h.len) as usize & (cap - 1));
+        let s = ((h.start + h.len) as usize & (cap - 1)) * n + i;
         h.len += 1;
         h.bits += bits;
         self.tasks[s] = task;
@@ -179,22 +174,34 @@ impl GdBuffers {
         Some(task)
     }
 
-    /// Doubles every ring, each GD's tasks moved to the start of its new ring in order.
+    /// Where the slot reads and writes next, for [`prefetch`](super::prefetch): the figures
+    /// (the whole array) and each GD's next free place in its ring.
+    pub(super) fn prefetch(&self) {
+        super::prefetch(self.heads.as_ptr(), self.heads.len());
+        for i in 0..self.heads.len() {
+            let h = &self.heads[i];
+            let s = ((h.start + h.len) as usize & (self.cap - 1)) * self.heads.len() + i;
+            super::prefetch(self.tasks.as_ptr().wrapping_add(s), 1);
+        }
+    }
+
+    /// Doubles every ring, each GD's tasks kept in order from its head's position.
     #[cold]
     #[inline(never)]
     fn grow(&mut self) {
         let cap = 2 * self.cap;
-        let stride = cap + PAD;
-        let mut tasks = vec![BufferedTask::default(); self.heads.len() * stride];
-        for i in 0..self.heads.len() {
+        let n = self.heads.len();
+        let mut tasks = vec![BufferedTask::default(); n * cap];
+        for i in 0..n {
+            // Each ring keeps its head's position (mod the new capacity), so that the rings
+            // stay aligned with each other.
+            let start = self.heads[i].start as usize;
             for k in 0..self.len(i) {
-                tasks[i * stride + k] = self.tasks[self.slot(i, k)];
+                tasks[((start + k) & (cap - 1)) * n + i] = self.tasks[self.slot(i, k)];
             }
-            self.heads[i].start = 0;
         }
         self.tasks = tasks;
         self.cap = cap;
-        self.stride = stride;
     }
 }
 
@@ -220,7 +227,7 @@ mod tests {
         let mut rng = crate::SimRng::seed_from_u64(3);
         let mut b = GdBuffers::new(5);
         let mut d: Vec<VecDeque<BufferedTask>> = vec![VecDeque::new(); 5];
-        let (mut pushes, mut pops) = (0, 0);
+        let (mut pushes, mut pops, mut pushes_0) = (0, 0, 0);
         for step in 0..20_000 {
             let i = if rng.random::<f64>() < 0.5 {
                 0
@@ -234,6 +241,7 @@ mod tests {
                 b.push_back(i, t, 1.0);
                 d[i].push_back(t);
                 pushes += 1;
+                pushes_0 += usize::from(i == 0);
             } else {
                 let (x, y) = (b.pop_front(i), d[i].pop_front());
                 assert_eq!(x.map(|t| t.generated_s), y.map(|t| t.generated_s));
@@ -266,7 +274,7 @@ mod tests {
         // The checks ran through growth and wrapping.
         assert!(b.cap >= 512, "cap {}", b.cap);
         assert!(pushes > 8_000 && pops > 8_000, "{pushes} {pops}");
-        assert!(b.bits(0) > 8_000.0);
+        assert_eq!(b.bits(0), pushes_0 as f64);
         b.clear();
         assert!((0..5).all(|g| b.is_empty(g) && b.bits(g) == 0.0));
     }

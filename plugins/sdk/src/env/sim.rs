@@ -180,6 +180,20 @@ impl UavMecEnv {
         }
     }
 
+    /// Asks the CPU to bring what this simulator's next slot reads and writes into its caches
+    /// (a hint, with no effect on any number): a caller that steps many copies in turn calls it
+    /// on the next copy before stepping the current one, so that the next copy's state (which
+    /// the other copies' slots have pushed out of the nearest caches) arrives meanwhile.
+    pub fn prefetch(&self) {
+        super::prefetch(self as *const UavMecEnv, 1);
+        self.gds.prefetch();
+        super::prefetch(self.queue.as_ptr(), self.queue.len().clamp(1, 4));
+        super::prefetch(self.order.as_ptr(), 1);
+        super::prefetch(self.started.as_ptr(), 1);
+        super::prefetch(self.eligible.as_ptr(), self.eligible.capacity().min(8));
+        super::prefetch(self.active.as_ptr(), 1);
+    }
+
     /// Records the UAV's position at every slot (for trajectory plots) when `on`.
     pub fn set_record_path(&mut self, on: bool) {
         self.record_path = on;

@@ -49,13 +49,20 @@ fn copies(n: usize) -> Vec<UavMecEnv> {
 /// Steps every copy `slots` times in turn (the next episode where one ended), each followed by
 /// its observation when `observe`; the seconds per slot per copy and a checksum of the rewards.
 fn run(envs: &mut [UavMecEnv], slots: u64, observe: bool, acts: &[[f64; 3]]) -> (f64, f64) {
+    let pf = std::env::var_os("MECBENCH_PREFETCH").is_some();
     let od = envs[0].obs_dim();
     let mut obs = vec![0f32; od * envs.len()];
     let mut episode = envs.len() as u64;
     let (mut i, mut sum) = (0usize, 0.0);
     let t = cpu_time();
     for _ in 0..slots {
-        for (k, e) in envs.iter_mut().enumerate() {
+        for k in 0..envs.len() {
+            if pf {
+                if let Some(next) = envs.get(k + 1) {
+                    next.prefetch();
+                }
+            }
+            let e = &mut envs[k];
             if e.is_done() {
                 episode += 1;
                 e.reset(episode);
