@@ -16,7 +16,10 @@ paper's constants, random actions), alternating the measurements round by round:
 
     python python/bench/bench_step.py [--rounds 5]
 
-Prints each figure's median over the rounds (ns per slot) and the ratios to the Rust slot.
+Prints each figure's median over the rounds (ns per slot) and the ratios to the Rust slot, in
+wall time and in this thread's CPU time (`time.thread_time`, which leaves out the time other
+processes held the core: on a shared machine the steadier figure; for vec256_nt, whose work
+is partly on other threads, only the wall time counts).
 """
 
 from __future__ import annotations
@@ -40,25 +43,41 @@ from numpy_slot import NumpyUavMec  # noqa: E402
 OPTIONS = dict(gds=10, scheduler="fcfs")
 
 
+class Clock:
+    """Wall and thread CPU time of a block, per unit: ``with Clock(units) as c: ...``, then
+    ``c.wall`` and ``c.cpu`` (s per unit)."""
+
+    def __init__(self, units):
+        self.units = units
+
+    def __enter__(self):
+        self.w, self.c = time.perf_counter(), time.thread_time()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall = (time.perf_counter() - self.w) / self.units
+        self.cpu = (time.thread_time() - self.c) / self.units
+
+
 def time_single(env, actions, steps):
     step, reset = env.step, env.reset
     reset(seed=1)
     n = len(actions)
-    t = time.perf_counter()
-    for i in range(steps):
-        if step(actions[i % n])[2]:
-            reset()
-    return (time.perf_counter() - t) / steps
+    with Clock(steps) as c:
+        for i in range(steps):
+            if step(actions[i % n])[2]:
+                reset()
+    return c
 
 
 def time_vector(vec, actions, steps):
     vec.reset(seed=1)
     step = vec.step
     n = len(actions)
-    t = time.perf_counter()
-    for i in range(steps):
-        step(actions[i % n])
-    return (time.perf_counter() - t) / steps / vec.num_envs
+    with Clock(steps * vec.num_envs) as c:
+        for i in range(steps):
+            step(actions[i % n])
+    return c
 
 
 def time_numpy(actions, steps):
@@ -66,11 +85,20 @@ def time_numpy(actions, steps):
     gd = rng.uniform(0, 1000, (10, 2))
     sim = NumpyUavMec(gd, rng.uniform(0, 1000, 2), rng=rng)
     n = len(actions)
-    t = time.perf_counter()
-    for i in range(steps):
-        if sim.step(actions[i % n])[1]:
-            sim = NumpyUavMec(gd, rng.uniform(0, 1000, 2), rng=rng)
-    return (time.perf_counter() - t) / steps
+    with Clock(steps) as c:
+        for i in range(steps):
+            if sim.step(actions[i % n])[1]:
+                sim = NumpyUavMec(gd, rng.uniform(0, 1000, 2), rng=rng)
+    return c
+
+
+def time_rust(f, units):
+    """A Rust timing function's own figure (wall, timed in Rust) and the thread's CPU time
+    around the call (the simulators' set-up included, a small part of it)."""
+    with Clock(units) as c:
+        wall = f()
+    c.wall = wall
+    return c
 
 
 def main():
@@ -101,35 +129,47 @@ def main():
         "vec16",
         "numpy",
     ]
-    runs = {k: [] for k in keys}
+    clocks = {k: [] for k in keys}
+    load0 = os.getloadavg()
+    w0, c0 = time.perf_counter(), time.process_time()
     for _ in range(args.rounds):
-        runs["rust"].append(_core.time_rust_slot(args.steps * 5))
-        runs["py"].append(time_single(raw, actions, args.steps))
-        runs["make"].append(time_single(made, actions, args.steps))
-        runs["vec256"].append(time_vector(vec, vec_actions, vsteps))
-        runs["vec256_copy"].append(time_vector(vec_copy, vec_actions, vsteps))
-        runs["vec256_nt"].append(time_vector(vec_nt, vec_actions, vsteps))
-        runs["rust_vec256"].append(_core.time_rust_vector(256, vsteps))
-        runs["vec16"].append(time_vector(vec16, vec16_actions, vsteps * 16))
-        runs["numpy"].append(time_numpy(actions, max(args.steps // 100, 500)))
-    med = {k: statistics.median(v) for k, v in runs.items()}
+        n = args.steps * 5
+        clocks["rust"].append(time_rust(lambda: _core.time_rust_slot(n), n))
+        clocks["py"].append(time_single(raw, actions, args.steps))
+        clocks["make"].append(time_single(made, actions, args.steps))
+        clocks["vec256"].append(time_vector(vec, vec_actions, vsteps))
+        clocks["vec256_copy"].append(time_vector(vec_copy, vec_actions, vsteps))
+        clocks["vec256_nt"].append(time_vector(vec_nt, vec_actions, vsteps))
+        clocks["rust_vec256"].append(
+            time_rust(lambda: _core.time_rust_vector(256, vsteps), 256 * vsteps)
+        )
+        clocks["vec16"].append(time_vector(vec16, vec16_actions, vsteps * 16))
+        clocks["numpy"].append(time_numpy(actions, max(args.steps // 100, 500)))
+    wall_s, cpu_s = time.perf_counter() - w0, time.process_time() - c0
     load = os.getloadavg()
     print(
-        f"{args.rounds} rounds, load average {load[0]:.1f} / {load[1]:.1f} "
-        f"({os.cpu_count()} cores); "
-        f"vec256_nt on {vec_nt.threads} threads"
+        f"{args.rounds} rounds, load average {load0[0]:.1f} at the start, {load[0]:.1f} / "
+        f"{load[1]:.1f} at the end ({os.cpu_count()} cores); the process had "
+        f"{cpu_s:.1f} s of CPU in {wall_s:.1f} s; vec256_nt on {vec_nt.threads} threads"
     )
-    print("| what | ns per slot (median) | range | x Rust slot |")
-    print("|---|---|---|---|")
-    for k, v in runs.items():
-        print(
-            f"| {k} | {med[k] * 1e9:,.0f} | {min(v) * 1e9:,.0f}-{max(v) * 1e9:,.0f} "
-            f"| {med[k] / med['rust']:.2f} |"
-        )
-    # Per-round ratios: each round's figures were taken next to each other.
-    for k in ["py", "vec256", "vec256_nt"]:
-        r = [a / b for a, b in zip(runs[k], runs["rust"])]
-        print(f"{k} / rust per round: {', '.join(f'{x:.2f}' for x in r)}")
+    for clock in ["wall", "cpu"]:
+        runs = {k: [getattr(c, clock) for c in v] for k, v in clocks.items()}
+        if clock == "cpu":
+            del runs["vec256_nt"]
+        med = {k: statistics.median(v) for k, v in runs.items()}
+        print(f"\n{clock} time:\n")
+        print("| what | ns per slot (median) | range | x Rust slot |")
+        print("|---|---|---|---|")
+        for k, v in runs.items():
+            print(
+                f"| {k} | {med[k] * 1e9:,.0f} | {min(v) * 1e9:,.0f}-{max(v) * 1e9:,.0f} "
+                f"| {med[k] / med['rust']:.2f} |"
+            )
+        # Per-round ratios: each round's figures were taken next to each other.
+        for k in ["py", "vec256", "rust_vec256", "vec256_nt"]:
+            if k in runs:
+                r = [a / b for a, b in zip(runs[k], runs["rust"])]
+                print(f"{k} / rust per round ({clock}): {', '.join(f'{x:.2f}' for x in r)}")
 
 
 if __name__ == "__main__":

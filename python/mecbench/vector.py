@@ -84,11 +84,9 @@ class UavMecVectorEnv(VectorEnv):
             mask = self._terms.copy()
             info["final_obs"] = self._final_obs.copy()
             info["_final_obs"] = mask
-            stats = self._vec.final_stats()
-            keys = next(s for s in stats if s is not None).keys()
             final = {}
-            for k in keys:
-                final[k] = np.array([0 if s is None else s[k] for s in stats])
+            for k, v in self._vec.final_info().items():
+                final[k] = v
                 final["_" + k] = mask.copy()
             info["final_info"] = final
             info["_final_info"] = mask.copy()

@@ -115,18 +115,38 @@ fn obs_bounds(c: &EnvConfig) -> (Vec<f32>, Vec<f32>) {
 /// The episode's objectives and breakdowns, as `info` carries them at its end.
 pub(crate) fn stats_dict<'py>(py: Python<'py>, s: &EpisodeStats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("f1", s.f1_task_s)?;
-    d.set_item("f2", s.f2_j)?;
-    d.set_item("flight_j", s.flight_j)?;
-    d.set_item("compute_j", s.compute_j)?;
-    d.set_item("receive_j", s.receive_j)?;
-    d.set_item("generated", s.generated)?;
-    d.set_item("uploaded", s.uploaded)?;
-    d.set_item("completed", s.completed)?;
-    d.set_item("unfinished", s.unfinished)?;
-    d.set_item("penalised_slots", s.penalised_slots)?;
-    d.set_item("mean_task_delay_s", s.mean_task_delay_s())?;
+    for (key, value) in stats_items(s) {
+        match value {
+            Stat::Real(x) => d.set_item(key, x)?,
+            Stat::Count(n) => d.set_item(key, n)?,
+        }
+    }
     Ok(d)
+}
+
+/// One end-of-episode figure: a real number or a count.
+#[derive(Clone, Copy)]
+pub(crate) enum Stat {
+    Real(f64),
+    Count(u64),
+}
+
+/// The end-of-episode figures the environments report, by name, in their order in `info`.
+pub(crate) fn stats_items(s: &EpisodeStats) -> [(&'static str, Stat); 11] {
+    use Stat::{Count, Real};
+    [
+        ("f1", Real(s.f1_task_s)),
+        ("f2", Real(s.f2_j)),
+        ("flight_j", Real(s.flight_j)),
+        ("compute_j", Real(s.compute_j)),
+        ("receive_j", Real(s.receive_j)),
+        ("generated", Count(s.generated)),
+        ("uploaded", Count(s.uploaded)),
+        ("completed", Count(s.completed)),
+        ("unfinished", Count(s.unfinished)),
+        ("penalised_slots", Count(s.penalised_slots)),
+        ("mean_task_delay_s", Real(s.mean_task_delay_s())),
+    ]
 }
 
 /// One UAV-MEC environment. `reset_episode_seed(cell_seed, eval_episode_seed(cell_seed, k))`
@@ -438,9 +458,10 @@ fn time_rust_vector(
 ) -> PyResult<f64> {
     let o = parse_options(None)?;
     let cfg = bench_config(gds);
-    let mut envs: Vec<UavMecEnv> = (0..copies.max(1))
-        .map(|_| UavMecEnv::new(&cfg, 1, o.scheduler.clone()))
-        .collect();
+    // As the vector environment makes and steps them: clones of one simulator, each copy
+    // asking for the next one's state before its step.
+    let mut envs: Vec<UavMecEnv> =
+        vec![UavMecEnv::new(&cfg, 1, o.scheduler.clone()); copies.max(1)];
     let od = envs[0].obs_dim();
     let mut obs = vec![0f32; od * envs.len()];
     let actions = bench_actions();
@@ -453,7 +474,11 @@ fn time_rust_vector(
         let t = std::time::Instant::now();
         let mut i = 0usize;
         for _ in 0..steps {
-            for (k, e) in envs.iter_mut().enumerate() {
+            for k in 0..envs.len() {
+                if let Some(next) = envs.get(k + 1) {
+                    next.prefetch();
+                }
+                let e = &mut envs[k];
                 bench_slot(e, &mut episode, &actions, &mut i)?;
                 if observe {
                     e.observe(&mut obs[k * od..(k + 1) * od]);

@@ -7,7 +7,7 @@
 //! copy order, so the results are the same whatever the thread count.
 
 use crate::options::{parse_options, Options};
-use crate::{simulator, stats_dict, train_episode_seed};
+use crate::{simulator, stats_dict, stats_items, train_episode_seed, Stat};
 use mecbench_sdk::env::{EpisodeStats, StepError};
 use mecbench_sdk::UavMecEnv;
 use numpy::ndarray::{Array1, Array2};
@@ -47,7 +47,12 @@ impl Job<'_> {
     /// `final_stats` (it is reset later, in copy order); the other copies' rows there are left
     /// as they were. Stops at the first copy that fails.
     fn run(&mut self, od: usize) {
-        for (i, env) in self.envs.iter_mut().enumerate() {
+        for i in 0..self.envs.len() {
+            // The next copy's state comes into the cache while this one steps.
+            if let Some(next) = self.envs.get(i + 1) {
+                next.prefetch();
+            }
+            let env = &mut self.envs[i];
             let a = &self.actions[3 * i..3 * i + 3];
             let out = match env.step([a[0], a[1], a[2]]) {
                 Ok(out) => out,
@@ -218,7 +223,8 @@ impl VectorSimulator {
             ));
         }
         let options = parse_options(kwargs)?;
-        let envs: Vec<UavMecEnv> = (0..num_envs).map(|_| simulator(&options, 0)).collect();
+        // Clones of one simulator: they share its configuration, physics constants and map.
+        let envs: Vec<UavMecEnv> = vec![simulator(&options, 0); num_envs];
         let od = envs[0].obs_dim();
         let jobs = num_envs.div_ceil(COPIES_PER_JOB);
         let threads = threads.min(jobs);
@@ -262,8 +268,9 @@ impl VectorSimulator {
         cell_seed: u64,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         if cell_seed != self.cell_seed || !self.started {
+            let first = simulator(&self.options, cell_seed);
             for e in &mut self.envs {
-                *e = simulator(&self.options, cell_seed);
+                e.clone_from(&first);
             }
         }
         self.cell_seed = cell_seed;
@@ -378,6 +385,47 @@ impl VectorSimulator {
             .zip(&self.ended)
             .map(|(s, &ended)| ended.then(|| stats_dict(py, s)).transpose())
             .collect()
+    }
+
+    /// The end-of-episode statistics of the episodes the last step ended, as one array per
+    /// figure over the copies (float64 for the real figures, int64 for the counts; 0 for the
+    /// copies whose episode did not end): what `final_stats` gives, without a dictionary per
+    /// copy.
+    fn final_info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let rows: Vec<Option<[(&str, Stat); 11]>> = self
+            .final_stats
+            .iter()
+            .zip(&self.ended)
+            .map(|(s, &ended)| ended.then(|| stats_items(s)))
+            .collect();
+        for (k, (key, kind)) in stats_items(&EpisodeStats::default())
+            .into_iter()
+            .enumerate()
+        {
+            let column = rows.iter().map(|r| r.map(|r| r[k].1));
+            match kind {
+                Stat::Real(_) => {
+                    let v: Vec<f64> = column
+                        .map(|x| match x {
+                            Some(Stat::Real(x)) => x,
+                            _ => 0.0,
+                        })
+                        .collect();
+                    d.set_item(key, PyArray1::from_vec(py, v))?;
+                }
+                Stat::Count(_) => {
+                    let v: Vec<i64> = column
+                        .map(|x| match x {
+                            Some(Stat::Count(c)) => c as i64,
+                            _ => 0,
+                        })
+                        .collect();
+                    d.set_item(key, PyArray1::from_vec(py, v))?;
+                }
+            }
+        }
+        Ok(d)
     }
 
     /// Number of copies.
