@@ -2,7 +2,8 @@
 //! alternating round by round, the slot of one simulator (`slot_step/fcfs/10`: the paper's
 //! constants, 10 GDs, FCFS, map seed 1, a cycle of 256 random actions, a reset at the episode
 //! end) and 1, 16, 256 and 1024 copies stepped in turn as the vector environment steps them
-//! (each copy's step, then its observation into its row of one buffer), and prints each
+//! (clones of one simulator, each asking for the next copy's state before its step, then its
+//! observation into its row of one buffer), and prints each
 //! figure's median in ns of CPU time per slot per copy and its ratio to the single slot.
 //!
 //! `mecbench-copies run COPIES SLOTS [observe]`: steps COPIES copies SLOTS slots each and
@@ -49,7 +50,7 @@ fn copies(n: usize) -> Vec<UavMecEnv> {
 /// Steps every copy `slots` times in turn (the next episode where one ended), each followed by
 /// its observation when `observe`; the seconds per slot per copy and a checksum of the rewards.
 fn run(envs: &mut [UavMecEnv], slots: u64, observe: bool, acts: &[[f64; 3]]) -> (f64, f64) {
-    let pf = std::env::var_os("MECBENCH_PREFETCH").is_some();
+    let pf = prefetch();
     let od = envs[0].obs_dim();
     let mut obs = vec![0f32; od * envs.len()];
     let mut episode = envs.len() as u64;
@@ -90,6 +91,12 @@ fn cpu_time() -> f64 {
     // SAFETY: clock_gettime writes the timespec it is given.
     unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) };
     t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+}
+
+/// Whether each copy asks for the next one's state before its step, as the vector environment
+/// does ([`UavMecEnv::prefetch`]); `MECBENCH_NO_PREFETCH` set turns it off, to measure it.
+fn prefetch() -> bool {
+    std::env::var_os("MECBENCH_NO_PREFETCH").is_none()
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -250,6 +257,15 @@ fn main() {
         }
     }
     let base = median(&mut times[0].clone());
+    println!(
+        "{rounds} rounds; the simulator's struct is {} bytes; {}",
+        std::mem::size_of::<UavMecEnv>(),
+        if prefetch() {
+            "each copy prefetches the next"
+        } else {
+            "no prefetch (MECBENCH_NO_PREFETCH)"
+        }
+    );
     println!("| what | ns per slot per copy (median of {rounds}) | range | x slot |");
     println!("|---|---|---|---|");
     for (k, (name, _, _)) in figures.iter().enumerate() {
