@@ -484,29 +484,34 @@ impl UavMecEnv {
 
     /// Step 1: Bernoulli arrivals at every GD for the current slot.
     fn arrivals(&mut self) {
-        let c = &self.cfg;
+        let c = &*self.cfg;
         let t0 = self.slot as f64 * c.slot_s;
-        for i in 0..self.gds.gds() {
-            if self.arrivals_rng.random::<f64>() < c.arrival_prob {
-                let bits = c.task_bits.min
-                    + self.arrivals_rng.random::<f64>() * (c.task_bits.max - c.task_bits.min);
-                let mu = c.cycles_per_bit.min
-                    + self.arrivals_rng.random::<f64>()
-                        * (c.cycles_per_bit.max - c.cycles_per_bit.min);
-                self.gds.push_back(
+        // The configuration's figures in locals, and the rng and buffers as separate borrows,
+        // so that the loop keeps them in registers (the arithmetic is the same).
+        let (p, cpu_hz) = (c.arrival_prob, c.cpu_hz);
+        let (b_min, b_max) = (c.task_bits.min, c.task_bits.max);
+        let (mu_min, mu_max) = (c.cycles_per_bit.min, c.cycles_per_bit.max);
+        let (rng, gds) = (&mut self.arrivals_rng, &mut self.gds);
+        let mut arrived = 0;
+        for i in 0..gds.gds() {
+            if rng.random::<f64>() < p {
+                let bits = b_min + rng.random::<f64>() * (b_max - b_min);
+                let mu = mu_min + rng.random::<f64>() * (mu_max - mu_min);
+                gds.push_back(
                     i,
                     BufferedTask {
                         generated_s: t0,
                         bits_left: bits,
-                        work_s: bits * mu / c.cpu_hz,
+                        work_s: bits * mu / cpu_hz,
                         tx_s: 0.0,
                     },
                     bits,
                 );
-                self.outstanding += 1;
-                self.stats.generated += 1;
+                arrived += 1;
             }
         }
+        self.outstanding += arrived;
+        self.stats.generated += arrived;
     }
 
     /// Steps 4-8 for the GDs in `self.active` and the given move.
