@@ -251,19 +251,19 @@ mod tests {
                 t.tx_s += 1.0;
                 d[i].front_mut().expect("same length").tx_s += 1.0;
             }
-            for g in 0..5 {
-                assert_eq!(b.len(g), d[g].len());
-                assert_eq!(b.is_empty(g), d[g].is_empty());
-                assert_eq!(b.head_generated_s(g), d[g].front().map(|t| t.generated_s));
-                assert_eq!(b.front(g).map(|t| t.tx_s), d[g].front().map(|t| t.tx_s));
+            for (g, dg) in d.iter().enumerate() {
+                assert_eq!(b.len(g), dg.len());
+                assert_eq!(b.is_empty(g), dg.is_empty());
+                assert_eq!(b.head_generated_s(g), dg.front().map(|t| t.generated_s));
+                assert_eq!(b.front(g).map(|t| t.tx_s), dg.front().map(|t| t.tx_s));
             }
             if step % 997 == 0 {
-                for g in 0..5 {
+                for (g, dg) in d.iter().enumerate() {
                     let x: Vec<[f64; 4]> = b
                         .iter(g)
                         .map(|t| [t.generated_s, t.bits_left, t.work_s, t.tx_s])
                         .collect();
-                    let y: Vec<[f64; 4]> = d[g]
+                    let y: Vec<[f64; 4]> = dg
                         .iter()
                         .map(|t| [t.generated_s, t.bits_left, t.work_s, t.tx_s])
                         .collect();
