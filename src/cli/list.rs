@@ -15,8 +15,9 @@ use serde_yaml::Value;
 
 /// The environment's options of docs/env-model.md section 4 (a path into the env config) and
 /// the values each takes; the first is the paper's. A unit test parses every value.
-pub const ENV_OPTIONS: [(&str, &[&str]); 8] = [
-    ("action", &["polar", "velocity"]),
+pub const ENV_OPTIONS: [(&str, &[&str]); 9] = [
+    ("action", &["polar", "velocity", "gd-speed"]),
+    ("gd_rank", &["oldest", "nearest"]),
     ("boundary", &["hover-penalty", "clip"]),
     ("alpha", &["fraction", "single-nearest"]),
     ("min_speed", &["zero", "endurance"]),
@@ -30,7 +31,11 @@ pub const ENV_OPTIONS: [(&str, &[&str]); 8] = [
 ];
 
 /// The presets `bench list env` knows, by name.
-const PRESETS: [(&str, Preset); 2] = [("paper", Preset::Paper), ("learnable", Preset::Learnable)];
+const PRESETS: [(&str, Preset); 3] = [
+    ("paper", Preset::Paper),
+    ("learnable", Preset::Learnable),
+    ("learnable-gd", Preset::LearnableGd),
+];
 
 /// The value of `path` (dotted) in `v`, as YAML text.
 fn at_path(v: &Value, path: &str) -> String {
@@ -54,7 +59,7 @@ pub fn env_options(preset: Option<&str>) -> Result<String, BadInput> {
             .find(|(n, _)| *n == name)
             .ok_or_else(|| {
                 BadInput::msg(format!(
-                    "no preset `{name}`: the presets are paper, learnable"
+                    "no preset `{name}`: the presets are paper, learnable, learnable-gd"
                 ))
             })?],
     };
@@ -264,8 +269,9 @@ mod tests {
         // Each printed block is an env that reads back as its preset, resolved.
         let text = env_options(None).expect("lists");
         let blocks: Vec<&str> = text.split("\nenv:\n").skip(1).collect();
-        assert_eq!(blocks.len(), 2);
-        for (b, preset) in blocks.iter().zip([Preset::Paper, Preset::Learnable]) {
+        assert_eq!(blocks.len(), 3);
+        let presets = [Preset::Paper, Preset::Learnable, Preset::LearnableGd];
+        for (b, preset) in blocks.iter().zip(presets) {
             let env: EnvConfig = serde_yaml::from_str(&b.replace("\n  ", "\n")[2..])
                 .unwrap_or_else(|e| panic!("{e}: {b}"));
             let want = EnvConfig {
@@ -279,6 +285,10 @@ mod tests {
         assert_eq!(learnable.action_mode(), ActionMode::Velocity);
         assert_eq!(learnable.min_speed_mode(), MinSpeed::Endurance);
         assert!(text.contains("  min_speed: zero  # zero | endurance\n"));
+        let gd: EnvConfig =
+            serde_yaml::from_str(&blocks[2].replace("\n  ", "\n")[2..]).expect("parses");
+        assert_eq!(gd.action_mode(), ActionMode::GdSpeed);
+        assert!(blocks[2].contains("  gd_rank: oldest  # oldest | nearest\n"));
         // Every listed value (bar the free number) is accepted at its path.
         for (path, values) in ENV_OPTIONS {
             for v in values.iter().filter(|v| !v.contains(' ')) {

@@ -41,7 +41,7 @@ pub enum Command {
     List {
         /// scheduler, trajectory or learner (or schedulers, trajectories, learners), or env.
         kind: Option<String>,
-        /// One plugin's tag (e.g. sa), or with `env` one preset (paper, learnable).
+        /// One plugin's tag (e.g. sa), or with `env` one preset (paper, learnable, learnable-gd).
         tag: Option<String>,
     },
     /// Write a new plugin crate plugins/NAME (a working skeleton, a unit test and a suite) and

@@ -1,6 +1,7 @@
 //! The environment's configuration: every constant of env-model.md section 1, with the preset
 //! `paper` as default. Values are in SI units unless the field name says otherwise.
 
+use super::gd_action::GdRank;
 use crate::validate;
 use serde::{Deserialize, Serialize};
 
@@ -107,6 +108,9 @@ pub enum Preset {
     /// The paper's constants with the departures of env-model.md section 4 that the diagnosis
     /// in docs/design.md shows matter (see [`Departures::of`]).
     Learnable,
+    /// `learnable` with `action: gd-speed`: a1 picks the next GD, a2 the speed (docs/design.md,
+    /// "Learned fronts that reach the fast end", the action lever).
+    LearnableGd,
 }
 
 /// Which environment a suite runs.
@@ -291,6 +295,11 @@ pub struct EnvConfig {
     pub speed_of_light_mps: f64,
     /// How the action's first two components move the UAV (from `preset` if absent).
     pub action: Option<ActionMode>,
+    /// How `action: gd-speed` ranks the GDs a1 picks from (`oldest` if absent). Only written
+    /// out (and resolved) under `gd-speed`, so that the other actions' configurations, and the
+    /// cell hashes made from them, stay as they were.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gd_rank: Option<GdRank>,
     /// What a move that would leave the area does (from `preset` if absent).
     pub boundary: Option<BoundaryMode>,
     /// How the action's alpha picks the GDs that upload (from `preset` if absent).
@@ -347,6 +356,7 @@ impl Default for EnvConfig {
             observe_gd_positions: false,
             speed_of_light_mps: 3e8,
             action: None,
+            gd_rank: None,
             boundary: None,
             alpha: None,
             min_speed: None,
@@ -365,6 +375,7 @@ impl EnvConfig {
         c.eta_los_db.get_or_insert(el);
         c.eta_nlos_db.get_or_insert(en);
         c.action = Some(self.action_mode());
+        c.gd_rank = (self.action_mode() == ActionMode::GdSpeed).then(|| self.gd_rank_mode());
         c.boundary = Some(self.boundary_mode());
         c.alpha = Some(self.alpha_mode());
         c.min_speed = Some(self.min_speed_mode());
@@ -446,6 +457,10 @@ pub enum ActionMode {
     /// A displacement: d_max (a1, a2), scaled back onto the unit disc when |(a1, a2)| > 1. The
     /// zero action hovers.
     Velocity,
+    /// a1 picks the GD to fly to among those with work outside the coverage disc, ranked by
+    /// `gd_rank`; a2 the speed in [v_min, v_max], v_min the floor of `min_speed`; the UAV flies
+    /// straight at the GD and stops over it (module `gd_action`, env-model.md section 4).
+    GdSpeed,
 }
 
 /// What happens to a move that would leave the area.
@@ -541,7 +556,8 @@ pub struct Departures {
 
 impl Departures {
     /// The preset's values: none for `paper`; for `learnable` the departures of
-    /// docs/design.md, "Why the learners stall on UAV-MEC (measured)".
+    /// docs/design.md, "Why the learners stall on UAV-MEC (measured)"; `learnable-gd` is
+    /// `learnable` with `action: gd-speed`.
     pub fn of(preset: Preset) -> Departures {
         match preset {
             Preset::Paper => Departures {
@@ -564,6 +580,10 @@ impl Departures {
                 bits_scale_bits: 5e6,
                 bits: BitsFeature::Log,
             },
+            Preset::LearnableGd => Departures {
+                action: ActionMode::GdSpeed,
+                ..Departures::of(Preset::Learnable)
+            },
         }
     }
 }
@@ -577,6 +597,11 @@ impl EnvConfig {
     /// The action parameterisation in force (`action`, else the preset's).
     pub fn action_mode(&self) -> ActionMode {
         self.action.unwrap_or(self.departures().action)
+    }
+
+    /// The rank of `action: gd-speed` in force (`gd_rank`, else `oldest`).
+    pub fn gd_rank_mode(&self) -> GdRank {
+        self.gd_rank.unwrap_or_default()
     }
 
     /// The boundary rule in force (`boundary`, else the preset's).
@@ -675,6 +700,41 @@ mod departure_tests {
         let c = parse("boundary: clip").expect("parses");
         assert_eq!(c.boundary_mode(), BoundaryMode::Clip);
         assert_eq!(c.action_mode(), ActionMode::Polar);
+    }
+
+    #[test]
+    fn learnable_gd_is_learnable_with_the_gd_speed_action() {
+        let c = parse("preset: learnable-gd").expect("parses").resolved();
+        assert_eq!(c.action, Some(ActionMode::GdSpeed));
+        assert_eq!(c.gd_rank, Some(GdRank::Oldest));
+        // Everything else is `learnable`'s.
+        let l = parse("preset: learnable").expect("parses").resolved();
+        let as_learnable = EnvConfig {
+            preset: Preset::Learnable,
+            action: l.action,
+            gd_rank: None,
+            ..c.clone()
+        };
+        assert_eq!(as_learnable, l);
+        let c = parse(
+            "preset: learnable-gd
+gd_rank: nearest",
+        )
+        .expect("parses");
+        assert_eq!(c.resolved().gd_rank, Some(GdRank::Nearest));
+        assert!(parse("gd_rank: farthest").is_err());
+        // The rank is written out only under `gd-speed`: the other actions' resolved
+        // configurations (and the cell hashes made from them) are as they were.
+        for text in ["preset: paper", "preset: learnable", "gd_rank: nearest"] {
+            let r = parse(text).expect("parses").resolved();
+            assert_eq!(r.gd_rank, None, "{text}");
+            let yaml = serde_yaml::to_string(&r).expect("yaml");
+            assert!(!yaml.contains("gd_rank"), "{text}: {yaml}");
+        }
+        // Resolving twice changes nothing.
+        let r = parse("action: gd-speed").expect("parses").resolved();
+        let again: EnvConfig = parse(&serde_yaml::to_string(&r).expect("yaml")).expect("parses");
+        assert_eq!(again.resolved(), r);
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! The slot-by-slot simulator of env-model.md section 2.
 
+use super::gd_action;
 use super::physics::Physics;
 use super::{ActionMode, AlphaMode, BitsFeature, BoundaryMode, EnvConfig, MinSpeed};
 use crate::geometry::{self, pos, Position};
@@ -389,7 +390,8 @@ impl UavMecEnv {
     /// Runs one slot under a box action a in [-1, 1]^3 (clipped): theta = pi (a1 + 1),
     /// d = v_max tau (a2 + 1) / 2, alpha = (a3 + 1) / 2 sets how many eligible GDs upload,
     /// oldest head task first (env-model.md, steps 2-3). With `action: velocity` the move is
-    /// v_max tau (a1, a2), scaled onto the unit disc when longer; with `alpha: single-nearest`
+    /// v_max tau (a1, a2), scaled onto the unit disc when longer; with `action: gd-speed` it
+    /// flies toward the GD a1 picks at the speed of a2 (module `gd_action`); with `alpha: single-nearest`
     /// the nearest eligible GD uploads alone (env-model.md section 4). Fails with
     /// [`StepError::BadOrder`] when the scheduler's order is not a permutation of the queue (in
     /// this slot, or with `drain` in the drain after the last slot).
@@ -399,14 +401,17 @@ impl UavMecEnv {
         }
         let a = action.map(|x| if x.is_nan() { 0.0 } else { x.clamp(-1.0, 1.0) });
         let d_max = self.cfg.max_speed_mps * self.cfg.slot_s;
-        let (heading, distance) = match self.cfg.action_mode() {
+        let mode = self.cfg.action_mode();
+        let (heading, distance) = match mode {
             ActionMode::Polar => (
                 std::f64::consts::PI * (a[0] + 1.0),
                 d_max * (a[1] + 1.0) / 2.0,
             ),
             ActionMode::Velocity => (a[1].atan2(a[0]), d_max * a[0].hypot(a[1]).min(1.0)),
+            ActionMode::GdSpeed => self.gd_speed_move(a),
         };
-        let (heading, distance) = if distance < self.min_move_m {
+        // `gd-speed` keeps the floor by its speed range; its stop over a GD is not stretched.
+        let (heading, distance) = if distance < self.min_move_m && mode != ActionMode::GdSpeed {
             let h = if distance > 0.0 || self.cfg.action_mode() == ActionMode::Polar {
                 heading
             } else {
@@ -453,6 +458,27 @@ impl UavMecEnv {
                 .push((i, self.phys.tx_power_w * self.phys.gain(d)));
         }
         self.run_slot(heading, distance)
+    }
+
+    /// The move (heading, distance) of `action: gd-speed` (module `gd_action`): toward the GD
+    /// that a1 picks among those with work outside the coverage disc, at the speed of a2.
+    fn gd_speed_move(&mut self, a: [f64; 3]) -> (f64, f64) {
+        let r = self.phys.coverage_radius_m;
+        self.eligible.clear();
+        for (i, g) in self.gds.iter().enumerate() {
+            if let Some(h) = g.tasks.front() {
+                let d = geometry::distance(&self.uav, &self.gd_pos[i]);
+                if d > r {
+                    self.eligible.push((h.generated_s, d, i));
+                }
+            }
+        }
+        let area = self.cfg.area_m;
+        let to = gd_action::pick(&mut self.eligible, self.cfg.gd_rank_mode(), a[0])
+            .map_or(pos(area[0] / 2.0, area[1] / 2.0), |i| self.gd_pos[i]);
+        let tau = self.cfg.slot_s;
+        let v = gd_action::speed(a[1], self.min_move_m / tau, self.cfg.max_speed_mps);
+        gd_action::toward(&self.uav, &to, v, tau, self.last_heading)
     }
 
     /// Runs one slot under direct control (env-model.md step 3, for heuristic policies): the
@@ -782,6 +808,10 @@ impl UavMecEnv {
         Ok(())
     }
 }
+
+#[cfg(test)]
+#[path = "gd_action_tests.rs"]
+mod gd_action_tests;
 
 #[cfg(test)]
 mod tests {

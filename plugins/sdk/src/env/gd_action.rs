@@ -1,0 +1,159 @@
+//! `action: gd-speed` (env-model.md section 4): a1 picks the GD to fly to, a2 the speed.
+//!
+//! The velocity action makes a Gaussian policy find, from positions, what the greedy tour does
+//! by construction: visit every GD in turn at a chosen speed. This action gives the policy that
+//! structure. In a slot:
+//! - the candidates are the GDs with buffered work that lie outside the coverage disc at the
+//!   slot's start (one inside it uploads this slot without a move, by the alpha rule);
+//! - they are ranked by [`GdRank`]: `oldest` (the oldest head task first, ties by distance, then
+//!   index) or `nearest` (the nearest first, ties by index); a1 in [-1, 1] picks rank
+//!   `j = min(floor((a1 + 1) / 2 * K), K - 1)` of the K candidates, so a1 = -1 is the first;
+//! - a2 sets the speed `v = v_min + (a2 + 1) / 2 * (v_max - v_min)`, with `v_min` the shortest
+//!   move's speed of `min_speed` (the max-endurance speed v_e under `endurance`, 0 under
+//!   `zero`), so no chosen speed burns more power than v_e does;
+//! - the UAV flies straight at the target, `min(v tau, distance)`: it stops over the target and
+//!   never overshoots it (that stop is the one move slower than `v_min`; with the paper's
+//!   constants it never happens, as a candidate lies more than the 100 m coverage radius away
+//!   and a slot flies at most 30 m);
+//! - with no candidate (no GD outside the coverage disc has work) the UAV flies, at the chosen
+//!   speed, to the centre of the area and stops there.
+//!
+//! The move then goes through the boundary rule as any other (a straight line between two
+//! points of the area never leaves it, so it is never cut).
+
+use crate::geometry::Position;
+use serde::{Deserialize, Serialize};
+
+/// How `action: gd-speed` orders the candidate GDs that a1 picks from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GdRank {
+    /// The oldest head task first (ties by horizontal distance, then GD index): a constant a1 =
+    /// -1 serves GDs round-robin, the one left alone longest first.
+    #[default]
+    Oldest,
+    /// The nearest GD first (ties by GD index): a constant a1 = -1 flies to the nearest GD with
+    /// work, greedy nearest neighbour.
+    Nearest,
+}
+
+/// A candidate of [`pick`]: (its head task's generation time s, horizontal distance m, GD
+/// index), the layout of the simulator's scratch list.
+pub(super) type Candidate = (f64, f64, usize);
+
+/// The GD index at rank `j(a1)` of `cands` under `rank` (module docs), or `None` for no
+/// candidate. Reorders `cands` (a partial selection, O(K)).
+pub(super) fn pick(cands: &mut [Candidate], rank: GdRank, a1: f64) -> Option<usize> {
+    let k = cands.len();
+    if k == 0 {
+        return None;
+    }
+    let a1 = if a1.is_nan() {
+        0.0
+    } else {
+        a1.clamp(-1.0, 1.0)
+    };
+    let j = (((a1 + 1.0) / 2.0 * k as f64).floor() as usize).min(k - 1);
+    let (_, &mut (_, _, i), _) = match rank {
+        GdRank::Oldest => cands.select_nth_unstable_by(j, |x, y| {
+            x.0.total_cmp(&y.0)
+                .then(x.1.total_cmp(&y.1))
+                .then(x.2.cmp(&y.2))
+        }),
+        GdRank::Nearest => {
+            cands.select_nth_unstable_by(j, |x, y| x.1.total_cmp(&y.1).then(x.2.cmp(&y.2)))
+        }
+    };
+    Some(i)
+}
+
+/// The speed a2 in [-1, 1] asks for (m/s): `v_min + (a2 + 1) / 2 (v_max - v_min)`.
+pub(super) fn speed(a2: f64, v_min: f64, v_max: f64) -> f64 {
+    let a2 = if a2.is_nan() {
+        0.0
+    } else {
+        a2.clamp(-1.0, 1.0)
+    };
+    v_min + (a2 + 1.0) / 2.0 * (v_max - v_min)
+}
+
+/// The move (heading rad, distance m) from `from` straight toward `to` at `speed_mps` for
+/// `slot_s`, stopping over `to`: distance `min(speed tau, |to - from|)`. Over the target already,
+/// the move is 0 along `last_heading`.
+pub(super) fn toward(
+    from: &Position,
+    to: &Position,
+    speed_mps: f64,
+    slot_s: f64,
+    last_heading: f64,
+) -> (f64, f64) {
+    let (dx, dy) = (to[0] - from[0], to[1] - from[1]);
+    let gap = dx.hypot(dy);
+    if gap == 0.0 {
+        return (last_heading, 0.0);
+    }
+    (dy.atan2(dx), (speed_mps * slot_s).min(gap))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::pos;
+
+    #[test]
+    fn rank_by_a1() {
+        // (head generated s, distance m, index): GD 4 oldest, GD 1 nearest.
+        let base: Vec<Candidate> = vec![(3.0, 200.0, 0), (5.0, 120.0, 1), (1.0, 400.0, 4)];
+        let at = |rank, a1| pick(&mut base.clone(), rank, a1);
+        // K = 3: a1 = -1 -> j = 0; a1 = 0 -> floor(1.5) = 1; a1 = 1 -> floor(3) capped at 2.
+        assert_eq!(at(GdRank::Oldest, -1.0), Some(4));
+        assert_eq!(at(GdRank::Oldest, 0.0), Some(0));
+        assert_eq!(at(GdRank::Oldest, 1.0), Some(1));
+        assert_eq!(at(GdRank::Nearest, -1.0), Some(1));
+        assert_eq!(at(GdRank::Nearest, 0.0), Some(0));
+        assert_eq!(at(GdRank::Nearest, 1.0), Some(4));
+        // j = floor((a1 + 1) / 2 K): a1 = -0.34 gives floor(0.99) = 0, a1 = -0.33 floor(1.005) = 1.
+        assert_eq!(at(GdRank::Oldest, -0.34), Some(4));
+        assert_eq!(at(GdRank::Oldest, -0.33), Some(0));
+        // Out of range and NaN are clipped as the other components are (NaN reads 0).
+        assert_eq!(at(GdRank::Oldest, -7.0), Some(4));
+        assert_eq!(at(GdRank::Oldest, f64::NAN), Some(0));
+        // Ties: equal ages go by distance, then index; equal distances by index.
+        let mut tie = vec![(2.0, 300.0, 7), (2.0, 150.0, 9), (2.0, 150.0, 3)];
+        assert_eq!(pick(&mut tie, GdRank::Oldest, -1.0), Some(3));
+        assert_eq!(pick(&mut tie, GdRank::Oldest, 1.0), Some(7));
+        assert_eq!(pick(&mut tie, GdRank::Nearest, 0.0), Some(9));
+        assert_eq!(pick(&mut [], GdRank::Nearest, 0.0), None);
+    }
+
+    #[test]
+    fn speed_spans_v_min_to_v_max() {
+        // v_e = 10.2125 m/s (the floor of `min_speed: endurance`), v_max 30.
+        assert_eq!(speed(-1.0, 10.2125, 30.0), 10.2125);
+        assert_eq!(speed(1.0, 10.2125, 30.0), 30.0);
+        assert!((speed(0.0, 10.2125, 30.0) - 20.10625).abs() < 1e-12);
+        assert_eq!(speed(-3.0, 0.0, 30.0), 0.0);
+        assert_eq!(speed(f64::NAN, 0.0, 30.0), 15.0);
+    }
+
+    #[test]
+    fn a_move_toward_the_target_stops_over_it() {
+        // From (100, 100) toward (400, 500): a 300-400-500 triangle, heading atan2(4, 3).
+        let (from, to) = (pos(100.0, 100.0), pos(400.0, 500.0));
+        let (h, d) = toward(&from, &to, 20.0, 1.0, 0.0);
+        assert!((h - 4f64.atan2(3.0)).abs() < 1e-15);
+        assert_eq!(d, 20.0);
+        // 25 m/s over tau = 2 s: 50 m, so the UAV lands at (130, 140).
+        let (h, d) = toward(&from, &to, 25.0, 2.0, 0.0);
+        let q = crate::geometry::advance(&from, h, d);
+        assert!((q[0] - 130.0).abs() < 1e-9 && (q[1] - 140.0).abs() < 1e-9);
+        // 12 m away at 30 m/s: the move is 12 m, ending over the target, not 18 m past it.
+        let near = pos(400.0 - 7.2, 500.0 - 9.6);
+        let (h, d) = toward(&near, &to, 30.0, 1.0, 0.0);
+        assert!((d - 12.0).abs() < 1e-9);
+        let q = crate::geometry::advance(&near, h, d);
+        assert!((q[0] - 400.0).abs() < 1e-9 && (q[1] - 500.0).abs() < 1e-9);
+        // Over the target: no move, the last heading kept.
+        assert_eq!(toward(&to, &to, 30.0, 1.0, 1.25), (1.25, 0.0));
+    }
+}
