@@ -10,6 +10,10 @@
 # - EMO-PPO-SA prediction: PGMORL's prediction-guided task selection (docs/algorithms.md);
 # - EMO-PPO-SA extreme: the lever `extreme_iters: 30`, the two corner tasks w = (1, 0) and
 #   (0, 1) train 30 iterations per generation instead of 10 (740 iterations per cell);
+# - EMO-PPO-SA gd, EMO-PPO-SA gd prediction, EMO-TDL-SA gd: the action lever, on
+#   `preset: learnable-gd` (learnable with `action: gd-speed`: a1 picks the next GD, a2 the
+#   speed; docs/env-model.md section 4). A method's own `env:` replaces the suite's; the map,
+#   the evaluation episodes and the feasible box of a seed are the same under both presets.
 # The study these come from, with its numbers, is docs/design.md, "Learned fronts that reach
 # the fast end"; benchmarks/fronts-budgets.yaml holds its smaller budgets.
 # About 15 minutes alone on this 2-core machine, estimated from learnable.yaml's measured
@@ -36,3 +40,6 @@ methods:
   - {name: EMO-PPO-SA prediction, learner: {kind: ppo}, scheduler: {kind: sa}, framework: {selection: prediction}}
   - {name: EMO-TDL-SA, learner: {kind: tdl}, scheduler: {kind: sa}}
   - {name: EMO-PPO-SA extreme, learner: {kind: ppo}, scheduler: {kind: sa}, framework: {extreme_iters: 30}}
+  - {name: EMO-PPO-SA gd, env: {preset: learnable-gd}, learner: {kind: ppo}, scheduler: {kind: sa}}
+  - {name: EMO-TDL-SA gd, env: {preset: learnable-gd}, learner: {kind: tdl}, scheduler: {kind: sa}}
+  - {name: EMO-PPO-SA gd prediction, env: {preset: learnable-gd}, learner: {kind: ppo}, scheduler: {kind: sa}, framework: {selection: prediction}}
