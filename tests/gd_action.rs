@@ -158,9 +158,9 @@ fn fixed_action_fronts_diagnostic() {
                 "{name} seed {}: HV fraction {hv:.3}, cardinality {}, lowest f1 {low:.0} \
                  (box {:.0} task-s x {:.0} J)",
                 cell.seed,
+                cardinality(&points).expect("cardinality"),
                 bx[0],
                 bx[1],
-                cardinality(&points).expect("cardinality")
             );
         }
     }
