@@ -1,6 +1,7 @@
 //! `bench env`: the resolved environment and the figures derived from it.
 
 use mecbench_sdk::env::physics::Physics;
+use mecbench_sdk::env::{ActionMode, GdRank, MinSpeed};
 use mecbench_sdk::EnvConfig;
 use std::fmt::Write;
 
@@ -43,6 +44,21 @@ pub fn describe(env: &EnvConfig) -> String {
         "max-range speed (min P(v)/v): {v_mr:.2} m/s, {:.2} J/m",
         p.propulsion_power_w(v_mr) / v_mr
     );
+    if env.action_mode() == ActionMode::GdSpeed {
+        let v_min = match env.min_speed_mode() {
+            MinSpeed::Endurance => v_me,
+            MinSpeed::Zero => 0.0,
+        };
+        let _ = writeln!(
+            out,
+            "action gd-speed: a2 = -1 to 1 flies {v_min:.2} to {v_max:.2} m/s; a1 picks among the \
+             GDs with work outside the coverage disc, {}",
+            match env.gd_rank_mode() {
+                GdRank::Oldest => "oldest head task first",
+                GdRank::Nearest => "nearest first",
+            }
+        );
+    }
     let _ = writeln!(
         out,
         "one GD straight below (d^h = 0): LoS {:.4}, path loss {:.2} dB, SNR {:.2} dB, rate {:.2} Mbit/s",
@@ -81,6 +97,24 @@ mod tests {
             "max-endurance speed (min P(v)): 10.21 m/s, P = 126.00 W",
             "max-range speed (min P(v)/v): 18.3",
             "rate 137.65 Mbit/s",
+        ] {
+            assert!(s.contains(needle), "missing `{needle}` in\n{s}");
+        }
+        assert!(!s.contains("gd-speed"));
+    }
+
+    #[test]
+    fn learnable_gd_resolves_as_documented() {
+        let env: mecbench_sdk::EnvConfig =
+            serde_yaml::from_str("preset: learnable-gd").expect("parses");
+        let s = super::describe(&env);
+        for needle in [
+            "preset: learnable-gd\n",
+            "action: gd-speed\n",
+            "gd_rank: oldest\n",
+            "boundary: clip\n",
+            "min_speed: endurance\n",
+            "action gd-speed: a2 = -1 to 1 flies 10.21 to 30.00 m/s",
         ] {
             assert!(s.contains(needle), "missing `{needle}` in\n{s}");
         }
