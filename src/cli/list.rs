@@ -15,9 +15,10 @@ use serde_yaml::Value;
 
 /// The environment's options of docs/env-model.md section 4 (a path into the env config) and
 /// the values each takes; the first is the paper's. A unit test parses every value.
-pub const ENV_OPTIONS: [(&str, &[&str]); 9] = [
+pub const ENV_OPTIONS: [(&str, &[&str]); 10] = [
     ("action", &["polar", "velocity", "gd-speed"]),
     ("gd_rank", &["oldest", "nearest"]),
+    ("gd_pick", &["on-arrival", "every-slot"]),
     ("boundary", &["hover-penalty", "clip"]),
     ("alpha", &["fraction", "single-nearest"]),
     ("min_speed", &["zero", "endurance"]),

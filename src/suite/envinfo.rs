@@ -1,7 +1,7 @@
 //! `bench env`: the resolved environment and the figures derived from it.
 
 use mecbench_sdk::env::physics::Physics;
-use mecbench_sdk::env::{ActionMode, GdRank, MinSpeed};
+use mecbench_sdk::env::{ActionMode, GdPick, GdRank, MinSpeed};
 use mecbench_sdk::EnvConfig;
 use std::fmt::Write;
 
@@ -52,10 +52,14 @@ pub fn describe(env: &EnvConfig) -> String {
         let _ = writeln!(
             out,
             "action gd-speed: a2 = -1 to 1 flies {v_min:.2} to {v_max:.2} m/s; a1 picks among the \
-             GDs with work outside the coverage disc, {}",
+             GDs with work outside the coverage disc, {}, {}",
             match env.gd_rank_mode() {
                 GdRank::Oldest => "oldest head task first",
                 GdRank::Nearest => "nearest first",
+            },
+            match env.gd_pick_mode() {
+                GdPick::OnArrival => "when the last one is reached",
+                GdPick::EverySlot => "in every slot",
             }
         );
     }
@@ -112,6 +116,7 @@ mod tests {
             "preset: learnable-gd\n",
             "action: gd-speed\n",
             "gd_rank: oldest\n",
+            "gd_pick: on-arrival\n",
             "boundary: clip\n",
             "min_speed: endurance\n",
             "action gd-speed: a2 = -1 to 1 flies 10.21 to 30.00 m/s",

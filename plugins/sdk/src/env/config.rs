@@ -1,7 +1,7 @@
 //! The environment's configuration: every constant of env-model.md section 1, with the preset
 //! `paper` as default. Values are in SI units unless the field name says otherwise.
 
-use super::gd_action::GdRank;
+use super::gd_action::{GdPick, GdRank};
 use crate::validate;
 use serde::{Deserialize, Serialize};
 
@@ -300,6 +300,10 @@ pub struct EnvConfig {
     /// cell hashes made from them, stay as they were.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gd_rank: Option<GdRank>,
+    /// When `action: gd-speed`'s a1 picks a new GD (`on-arrival` if absent). Written out only
+    /// under `gd-speed`, as `gd_rank`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gd_pick: Option<GdPick>,
     /// What a move that would leave the area does (from `preset` if absent).
     pub boundary: Option<BoundaryMode>,
     /// How the action's alpha picks the GDs that upload (from `preset` if absent).
@@ -357,6 +361,7 @@ impl Default for EnvConfig {
             speed_of_light_mps: 3e8,
             action: None,
             gd_rank: None,
+            gd_pick: None,
             boundary: None,
             alpha: None,
             min_speed: None,
@@ -375,7 +380,9 @@ impl EnvConfig {
         c.eta_los_db.get_or_insert(el);
         c.eta_nlos_db.get_or_insert(en);
         c.action = Some(self.action_mode());
-        c.gd_rank = (self.action_mode() == ActionMode::GdSpeed).then(|| self.gd_rank_mode());
+        let gd = self.action_mode() == ActionMode::GdSpeed;
+        c.gd_rank = gd.then(|| self.gd_rank_mode());
+        c.gd_pick = gd.then(|| self.gd_pick_mode());
         c.boundary = Some(self.boundary_mode());
         c.alpha = Some(self.alpha_mode());
         c.min_speed = Some(self.min_speed_mode());
@@ -604,6 +611,11 @@ impl EnvConfig {
         self.gd_rank.unwrap_or_default()
     }
 
+    /// When `action: gd-speed` picks a new GD (`gd_pick`, else `on-arrival`).
+    pub fn gd_pick_mode(&self) -> GdPick {
+        self.gd_pick.unwrap_or_default()
+    }
+
     /// The boundary rule in force (`boundary`, else the preset's).
     pub fn boundary_mode(&self) -> BoundaryMode {
         self.boundary.unwrap_or(self.departures().boundary)
@@ -707,12 +719,14 @@ mod departure_tests {
         let c = parse("preset: learnable-gd").expect("parses").resolved();
         assert_eq!(c.action, Some(ActionMode::GdSpeed));
         assert_eq!(c.gd_rank, Some(GdRank::Oldest));
+        assert_eq!(c.gd_pick, Some(GdPick::OnArrival));
         // Everything else is `learnable`'s.
         let l = parse("preset: learnable").expect("parses").resolved();
         let as_learnable = EnvConfig {
             preset: Preset::Learnable,
             action: l.action,
             gd_rank: None,
+            gd_pick: None,
             ..c.clone()
         };
         assert_eq!(as_learnable, l);
@@ -723,13 +737,23 @@ gd_rank: nearest",
         .expect("parses");
         assert_eq!(c.resolved().gd_rank, Some(GdRank::Nearest));
         assert!(parse("gd_rank: farthest").is_err());
+        let c = parse("preset: learnable-gd\ngd_pick: every-slot").expect("parses");
+        assert_eq!(c.resolved().gd_pick, Some(GdPick::EverySlot));
+        assert!(parse("gd_pick: sometimes").is_err());
         // The rank is written out only under `gd-speed`: the other actions' resolved
         // configurations (and the cell hashes made from them) are as they were.
-        for text in ["preset: paper", "preset: learnable", "gd_rank: nearest"] {
+        for text in [
+            "preset: paper",
+            "preset: learnable",
+            "gd_rank: nearest\ngd_pick: every-slot",
+        ] {
             let r = parse(text).expect("parses").resolved();
-            assert_eq!(r.gd_rank, None, "{text}");
+            assert_eq!((r.gd_rank, r.gd_pick), (None, None), "{text}");
             let yaml = serde_yaml::to_string(&r).expect("yaml");
-            assert!(!yaml.contains("gd_rank"), "{text}: {yaml}");
+            assert!(
+                !yaml.contains("gd_rank") && !yaml.contains("gd_pick"),
+                "{text}"
+            );
         }
         // Resolving twice changes nothing.
         let r = parse("action: gd-speed").expect("parses").resolved();

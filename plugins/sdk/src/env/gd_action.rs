@@ -8,6 +8,9 @@
 //! - they are ranked by [`GdRank`]: `oldest` (the oldest head task first, ties by distance, then
 //!   index) or `nearest` (the nearest first, ties by index); a1 in [-1, 1] picks rank
 //!   `j = min(floor((a1 + 1) / 2 * K), K - 1)` of the K candidates, so a1 = -1 is the first;
+//! - when it picks, by [`GdPick`]: `on-arrival` (the default) keeps the GD picked last while it
+//!   is still a candidate, so a1 matters only in the slot after the target entered the
+//!   coverage disc (or at the start); `every-slot` picks anew in every slot;
 //! - a2 sets the speed `v = v_min + (a2 + 1) / 2 * (v_max - v_min)`, with `v_min` the shortest
 //!   move's speed of `min_speed` (the max-endurance speed v_e under `endurance`, 0 under
 //!   `zero`), so no chosen speed burns more power than v_e does;
@@ -35,6 +38,34 @@ pub enum GdRank {
     /// The nearest GD first (ties by GD index): a constant a1 = -1 flies to the nearest GD with
     /// work, greedy nearest neighbour.
     Nearest,
+}
+
+/// When `action: gd-speed`'s a1 picks a new target GD.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GdPick {
+    /// Only when there is no target yet or the last one is no longer a candidate (it entered
+    /// the coverage disc): the UAV flies to a GD and on, as the tour does, whatever a1 does on
+    /// the way.
+    #[default]
+    OnArrival,
+    /// In every slot, so the target may change before the UAV gets there.
+    EverySlot,
+}
+
+/// The target of this slot: `current` when `pick` is `on-arrival` and `current` is among
+/// `cands`, else [`pick`]'s.
+pub(super) fn target(
+    cands: &mut [Candidate],
+    current: Option<usize>,
+    mode: GdPick,
+    rank: GdRank,
+    a1: f64,
+) -> Option<usize> {
+    match current {
+        Some(i) if mode == GdPick::OnArrival && cands.iter().any(|c| c.2 == i) => Some(i),
+        _ => pick(cands, rank, a1),
+    }
 }
 
 /// A candidate of [`pick`]: (its head task's generation time s, horizontal distance m, GD
@@ -124,6 +155,13 @@ mod tests {
         assert_eq!(pick(&mut tie, GdRank::Oldest, 1.0), Some(7));
         assert_eq!(pick(&mut tie, GdRank::Nearest, 0.0), Some(9));
         assert_eq!(pick(&mut [], GdRank::Nearest, 0.0), None);
+        // `on-arrival` keeps a target that is still a candidate, whatever a1 says.
+        let t = |cur, mode, a1| target(&mut base.clone(), cur, mode, GdRank::Oldest, a1);
+        assert_eq!(t(Some(1), GdPick::OnArrival, -1.0), Some(1));
+        assert_eq!(t(Some(1), GdPick::EverySlot, -1.0), Some(4));
+        // A target no longer among the candidates (here GD 2) is replaced by a1's pick.
+        assert_eq!(t(Some(2), GdPick::OnArrival, -1.0), Some(4));
+        assert_eq!(t(None, GdPick::OnArrival, 1.0), Some(1));
     }
 
     #[test]

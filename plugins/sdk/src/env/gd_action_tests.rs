@@ -2,7 +2,7 @@
 //! `sim`'s tests, so that it can place the UAV and the GDs.
 
 use super::*;
-use crate::env::{GdRank, Preset};
+use crate::env::{GdPick, GdRank, Preset};
 use crate::testsched::TestOrder::Fifo;
 
 /// P(v) of eq. 12 with the paper's constants, computed independently (Python, the formula of
@@ -48,8 +48,19 @@ fn flies_toward_the_picked_gd_at_the_picked_speed() {
     let out = e.step([-1.0, 1.0, 1.0]).expect("step");
     assert!(at(&e, 118.0, 124.0), "{:?}", e.uav_position());
     assert!((out.energy_j - P30).abs() < 1e-5 && !out.penalised);
-    // a1 = 1 picks the last rank, GD 1, now (782, -24) away; a2 = -1 flies v_min = v_e,
-    // 10.212472 m along (782, -24) / 782.368.
+    // `gd_pick: on-arrival` (the preset's) keeps GD 0 while it is a candidate, whatever a1
+    // says; a2 = -1 flies v_min = v_e, 10.212472 m.
+    let out = e.step([1.0, -1.0, 1.0]).expect("step");
+    assert!(at(&e, 118.0 + 0.6 * V_E, 124.0 + 0.8 * V_E));
+    assert!((out.energy_j - P_VE).abs() < 1e-5);
+    // `every-slot`: a1 = 1 picks the last rank, GD 1, now (782, -24) away, v_e along
+    // (782, -24) / 782.368.
+    let every = EnvConfig {
+        gd_pick: Some(GdPick::EverySlot),
+        ..cfg.clone()
+    };
+    let mut e = placed(every, [100.0, 100.0], &gds);
+    e.step([-1.0, 1.0, 1.0]).expect("step");
     let out = e.step([1.0, -1.0, 1.0]).expect("step");
     let n = 782f64.hypot(24.0);
     assert!(
@@ -87,28 +98,37 @@ fn the_rank_sees_only_gds_with_work_outside_the_coverage_disc() {
     // 30 m/s toward B (rank 0 both ways: A is covered, B and C tie at t = 0 and B is nearer).
     // At slots 0-3 (x = 100, 130, 160, 190) A lies within the 100 m disc and uploads its task
     // of each slot; at slot 4 (x = 220) it is 120 m away with a head made at t = 4, B 180 m
-    // away and C 417.6 m away with heads from t = 0. `oldest` keeps B (east, to x = 250);
-    // `nearest` turns back to A (west, to x = 190).
+    // away and C 417.6 m away with heads from t = 0. Picking anew (`every-slot`), `oldest`
+    // keeps B (east, to x = 250) and `nearest` turns back to A (west, to x = 190);
+    // `on-arrival` keeps B under both, as B is still a candidate.
     let gds = [[100.0, 500.0], [400.0, 500.0], [100.0, 100.0]];
     let mut ends = Vec::new();
-    for rank in [GdRank::Oldest, GdRank::Nearest] {
+    for (rank, pick) in [
+        (GdRank::Oldest, GdPick::EverySlot),
+        (GdRank::Nearest, GdPick::EverySlot),
+        (GdRank::Nearest, GdPick::OnArrival),
+    ] {
         let cfg = EnvConfig {
             arrival_prob: 1.0,
             gd_rank: Some(rank),
+            gd_pick: Some(pick),
             ..EnvConfig::default()
         };
         let mut e = placed(cfg, [100.0, 500.0], &gds);
         for t in 0..4 {
             e.step([-1.0, 1.0, 1.0]).expect("step");
-            assert!(at(&e, 130.0 + 30.0 * t as f64, 500.0), "{rank:?} slot {t}");
+            assert!(
+                at(&e, 130.0 + 30.0 * t as f64, 500.0),
+                "{rank:?} {pick:?} slot {t}"
+            );
         }
         assert_eq!(e.stats().uploaded, 4, "A uploads in each of slots 0-3");
         e.step([-1.0, 1.0, 1.0]).expect("step");
         ends.push(e.uav_position()[0]);
-        // The last rank of `oldest` is A (the newest head), that of `nearest` C.
     }
+    let want = [250.0, 190.0, 250.0];
     assert!(
-        (ends[0] - 250.0).abs() < 1e-9 && (ends[1] - 190.0).abs() < 1e-9,
+        ends.iter().zip(want).all(|(x, w)| (x - w).abs() < 1e-9),
         "{ends:?}"
     );
 }

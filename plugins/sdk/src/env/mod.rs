@@ -12,5 +12,5 @@ pub use config::{
 };
 pub use config::{MAX_ALTITUDE_M, MAX_AREA_SIDE_M, MAX_GDS, MAX_SLOTS, MAX_SLOT_S, MAX_SPEED_MPS};
 pub use feasible::{feasible_box, max_episode_energy_j};
-pub use gd_action::GdRank;
+pub use gd_action::{GdPick, GdRank};
 pub use sim::{EpisodeStats, SlotOutcome, StepError, UavMecEnv};

@@ -134,6 +134,8 @@ pub struct UavMecEnv {
     min_move_m: f64,
     /// The heading of the last action's move (rad), kept by a zero move under the floor.
     last_heading: f64,
+    /// The GD `action: gd-speed` flies to (module `gd_action`).
+    gd_target: Option<usize>,
     // scratch, reused every slot
     order: Vec<usize>,
     started: Vec<bool>,
@@ -166,6 +168,7 @@ impl UavMecEnv {
             phys,
             min_move_m,
             last_heading: 0.0,
+            gd_target: None,
             scheduler,
             gd_pos,
             slot: 0,
@@ -208,6 +211,7 @@ impl UavMecEnv {
         );
         self.start = self.uav;
         self.last_heading = 0.0;
+        self.gd_target = None;
         self.slot = 0;
         for g in &mut self.gds {
             g.tasks.clear();
@@ -461,7 +465,8 @@ impl UavMecEnv {
     }
 
     /// The move (heading, distance) of `action: gd-speed` (module `gd_action`): toward the GD
-    /// that a1 picks among those with work outside the coverage disc, at the speed of a2.
+    /// that a1 picks (or picked) among those with work outside the coverage disc, at the speed
+    /// of a2.
     fn gd_speed_move(&mut self, a: [f64; 3]) -> (f64, f64) {
         let r = self.phys.coverage_radius_m;
         self.eligible.clear();
@@ -474,7 +479,10 @@ impl UavMecEnv {
             }
         }
         let area = self.cfg.area_m;
-        let to = gd_action::pick(&mut self.eligible, self.cfg.gd_rank_mode(), a[0])
+        let (mode, rank) = (self.cfg.gd_pick_mode(), self.cfg.gd_rank_mode());
+        self.gd_target = gd_action::target(&mut self.eligible, self.gd_target, mode, rank, a[0]);
+        let to = self
+            .gd_target
             .map_or(pos(area[0] / 2.0, area[1] / 2.0), |i| self.gd_pos[i]);
         let tau = self.cfg.slot_s;
         let v = gd_action::speed(a[1], self.min_move_m / tau, self.cfg.max_speed_mps);
