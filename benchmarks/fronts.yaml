@@ -11,13 +11,14 @@
 # - EMO-PPO-SA extreme: the lever `extreme_iters: 30`, the two corner tasks w = (1, 0) and
 #   (0, 1) train 30 iterations per generation instead of 10 (740 iterations per cell);
 # - EMO-PPO-SA gd, EMO-PPO-SA gd prediction, EMO-TDL-SA gd: the action lever, on
-#   `preset: learnable-gd` (learnable with `action: gd-speed`: a1 picks the next GD, a2 the
-#   speed; docs/env-model.md section 4). A method's own `env:` replaces the suite's; the map,
+#   `preset: learnable-gd` (learnable with `action: gd-speed`: a1 picks the next GD when the
+#   last one is reached, a2 the speed; docs/env-model.md section 4). A method's own `env:` replaces the suite's; the map,
 #   the evaluation episodes and the feasible box of a seed are the same under both presets.
 # The study these come from, with its numbers, is docs/design.md, "Learned fronts that reach
 # the fast end"; benchmarks/fronts-budgets.yaml holds its smaller budgets.
-# About 15 minutes alone on this 2-core machine, estimated from learnable.yaml's measured
-# 10 min 22 s (not measured: the run in design.md shared the machine and was stopped).
+# Time: `bench validate` estimates 22.5 minutes on 2 cores for its 21 learning cells; it
+# estimates learnable.yaml at 13.8 minutes, which measured 10 min 22 s alone, so about 17
+# minutes alone here (an estimate: no run of the whole suite alone was measured).
 #
 # Run: nice -n 10 ./target/release/bench run benchmarks/fronts.yaml
 name: fronts
