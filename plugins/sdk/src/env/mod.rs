@@ -3,6 +3,7 @@
 mod buffers;
 mod config;
 mod feasible;
+mod gd_action;
 pub mod physics;
 mod sim;
 
@@ -12,6 +13,7 @@ pub use config::{
 };
 pub use config::{MAX_ALTITUDE_M, MAX_AREA_SIDE_M, MAX_GDS, MAX_SLOTS, MAX_SLOT_S, MAX_SPEED_MPS};
 pub use feasible::{feasible_box, max_episode_energy_j};
+pub use gd_action::{GdPick, GdRank};
 pub use sim::{EpisodeStats, SlotOutcome, StepError, UavMecEnv};
 
 /// Asks the CPU to bring the cache lines of `count` values from `p` into its caches: a hint,
