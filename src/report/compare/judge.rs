@@ -305,25 +305,46 @@ pub fn compare_at(
     alpha: f64,
     lenient: bool,
 ) -> Comparison {
-    let mut rows = Vec::new();
-    let mut missing_methods = Vec::new();
-    let mut missing_metrics = Vec::new();
-    let mut notes = Vec::new();
-    let mut learned_methods = Vec::new();
+    let mut c = Comparison {
+        baseline_suite: baseline.suite.clone(),
+        run_suite: run.suite.clone(),
+        rows: Vec::new(),
+        missing_methods: Vec::new(),
+        new_methods: run
+            .methods
+            .iter()
+            .filter(|r| !baseline.methods.iter().any(|b| b.method == r.method))
+            .map(|r| r.method.clone())
+            .collect(),
+        missing_metrics: Vec::new(),
+        notes: Vec::new(),
+        lenient,
+        baseline_methods: baseline.methods.len(),
+        alpha,
+        learned_methods: Vec::new(),
+        arithmetic: Vec::new(),
+    };
     for b in &baseline.methods {
-        let Some(r) = run.methods.iter().find(|r| r.method == b.method) else {
-            missing_methods.push(b.method.clone());
-            continue;
-        };
+        match run.methods.iter().find(|r| r.method == b.method) {
+            Some(r) => c.add_method(b, r, tol),
+            None => c.missing_methods.push(b.method.clone()),
+        }
+    }
+    c
+}
+
+impl Comparison {
+    /// Adds the rows and notes of one method that both sides have, in table metric order.
+    fn add_method(&mut self, b: &MethodSummary, r: &MethodSummary, tol: &Tolerances) {
         if (b.seeds_ok, b.seeds_failed) != (r.seeds_ok, r.seeds_failed) {
-            notes.push(format!(
+            self.notes.push(format!(
                 "{}: seeds ok/failed {}/{} in the baseline, {}/{} in the run",
                 b.method, b.seeds_ok, b.seeds_failed, r.seeds_ok, r.seeds_failed
             ));
         }
         let is_learned = learned(b, r);
         if is_learned {
-            learned_methods.push(b.method.clone());
+            self.learned_methods.push(b.method.clone());
         }
         let mut banded = false;
         let mut keys: Vec<&String> = b.metrics.keys().collect();
@@ -332,9 +353,10 @@ pub fn compare_at(
             let goal = Goal::of(key);
             let Some(cur) = r.metrics.get(key) else {
                 if goal == Goal::Unchecked {
-                    notes.push(format!("{}: `{key}` is not in the run", b.method));
+                    self.notes
+                        .push(format!("{}: `{key}` is not in the run", b.method));
                 } else {
-                    missing_metrics.push((b.method.clone(), key.clone()));
+                    self.missing_metrics.push((b.method.clone(), key.clone()));
                 }
                 continue;
             };
@@ -346,15 +368,18 @@ pub fn compare_at(
                     _ => None,
                 };
                 banded |= w.is_none();
-                w.map(|welch| SeedTest { welch, alpha })
+                w.map(|welch| SeedTest {
+                    welch,
+                    alpha: self.alpha,
+                })
             } else {
                 None
             };
             let verdict = match &test {
-                Some(t) => judge_seeds(goal, &t.welch, alpha, base, tolerance),
+                Some(t) => judge_seeds(goal, &t.welch, self.alpha, base, tolerance),
                 None => judge(goal, base, cur.mean, tolerance),
             };
-            rows.push(Row {
+            self.rows.push(Row {
                 method: b.method.clone(),
                 metric: key.clone(),
                 goal,
@@ -366,55 +391,48 @@ pub fn compare_at(
             });
         }
         if banded {
-            notes.push(format!(
-                "{}: a learned method judged by the tolerance band, not by its spread over \
-                 seeds: {}",
-                b.method,
-                if b.per_seed.is_empty() {
-                    "the baseline has no per-seed values (format 1: remake it)"
-                } else if r.per_seed.is_empty() {
-                    "the run's summary has no per-seed values (write it again: bench report DIR)"
-                } else {
-                    "fewer than two seeds on a side"
-                }
-            ));
+            self.notes.push(banded_note(b, r));
         }
-        // Metrics the baseline predates (a baseline written before the field's metrics):
-        // shown in one note, never checked and never a failure.
-        let mut fresh: Vec<&String> = r
-            .metrics
-            .keys()
-            .filter(|k| !b.metrics.contains_key(*k))
-            .collect();
-        fresh.sort_by_key(|k| (metric_rank(k), k.as_str()));
-        if !fresh.is_empty() {
-            let names: Vec<String> = fresh.iter().map(|k| format!("`{k}`")).collect();
-            notes.push(format!(
-                "{}: {} {} new in the run (not in the baseline, so not checked)",
-                b.method,
-                names.join(", "),
-                if names.len() == 1 { "is" } else { "are" }
-            ));
+        if let Some(note) = fresh_metrics_note(b, r) {
+            self.notes.push(note);
         }
     }
-    let new_methods = run
-        .methods
-        .iter()
-        .filter(|r| !baseline.methods.iter().any(|b| b.method == r.method))
-        .map(|r| r.method.clone())
+}
+
+/// The note on a learned method judged by the tolerance band: why its spread over seeds could
+/// not be used.
+fn banded_note(b: &MethodSummary, r: &MethodSummary) -> String {
+    format!(
+        "{}: a learned method judged by the tolerance band, not by its spread over \
+         seeds: {}",
+        b.method,
+        if b.per_seed.is_empty() {
+            "the baseline has no per-seed values (format 1: remake it)"
+        } else if r.per_seed.is_empty() {
+            "the run's summary has no per-seed values (write it again: bench report DIR)"
+        } else {
+            "fewer than two seeds on a side"
+        }
+    )
+}
+
+/// Metrics the baseline predates (a baseline written before the field's metrics): shown in one
+/// note, never checked and never a failure.
+fn fresh_metrics_note(b: &MethodSummary, r: &MethodSummary) -> Option<String> {
+    let mut fresh: Vec<&String> = r
+        .metrics
+        .keys()
+        .filter(|k| !b.metrics.contains_key(*k))
         .collect();
-    Comparison {
-        baseline_suite: baseline.suite.clone(),
-        run_suite: run.suite.clone(),
-        rows,
-        missing_methods,
-        new_methods,
-        missing_metrics,
-        notes,
-        lenient,
-        baseline_methods: baseline.methods.len(),
-        alpha,
-        learned_methods,
-        arithmetic: Vec::new(),
+    if fresh.is_empty() {
+        return None;
     }
+    fresh.sort_by_key(|k| (metric_rank(k), k.as_str()));
+    let names: Vec<String> = fresh.iter().map(|k| format!("`{k}`")).collect();
+    Some(format!(
+        "{}: {} {} new in the run (not in the baseline, so not checked)",
+        b.method,
+        names.join(", "),
+        if names.len() == 1 { "is" } else { "are" }
+    ))
 }
