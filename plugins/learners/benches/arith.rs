@@ -87,6 +87,13 @@ fn wanted(name: &str) -> bool {
     filter.is_empty() || filter.iter().any(|f| name.contains(f.as_str()))
 }
 
+/// Runs and prints the line `name` if it is wanted: `run` gives CPU seconds per iteration.
+fn measure(name: &str, steps: f64, gflop_per_iter: f64, run: impl FnOnce() -> f64) {
+    if wanted(name) {
+        line(name, run(), steps, gflop_per_iter);
+    }
+}
+
 fn line(name: &str, s_per_iter: f64, steps: f64, gflop_per_iter: f64) {
     println!(
         "{name:<44} {:>9.1} ms {:>9.0} steps/cpu-s {:>7.1} GFLOP/s",
@@ -128,62 +135,33 @@ fn main() {
         ..Tdl::default()
     };
     let iters = 3;
-    if wanted("ppo alone (4 envs)") {
-        line(
-            "ppo alone (4 envs)",
-            alone(&ppo, &f, od, 4, iters),
-            2048.0,
-            ppo_g,
-        );
-    }
-    if wanted("ppo 5 in lockstep, per agent") {
-        line(
-            "ppo 5 in lockstep, per agent",
-            together(&ppo, &f, od, 4, 5, iters),
-            2048.0,
-            ppo_g,
-        );
-    }
-    if wanted("ppo 3 in lockstep, per agent") {
-        line(
-            "ppo 3 in lockstep, per agent",
-            together(&ppo, &f, od, 4, 3, iters),
-            2048.0,
-            ppo_g,
-        );
-    }
-    if wanted("tdl defaults alone (1 env)") {
-        line(
-            "tdl defaults alone (1 env)",
-            alone(&tdl, &f, od, 1, 2),
-            2048.0,
-            tdl_g,
-        );
-    }
-    if wanted("tdl defaults 5 in lockstep, per agent") {
-        line(
-            "tdl defaults 5 in lockstep, per agent",
-            together(&tdl, &f, od, 1, 5, 2),
-            2048.0,
-            tdl_g,
-        );
-    }
-    if wanted("tdl defaults 3 in lockstep, per agent") {
-        line(
-            "tdl defaults 3 in lockstep, per agent",
-            together(&tdl, &f, od, 1, 3, 2),
-            2048.0,
-            tdl_g,
-        );
-    }
-    if wanted("tdl ppo-shaped alone (4 envs)") {
-        line(
-            "tdl ppo-shaped alone (4 envs)",
-            alone(&tdl_ppo_shape, &f, od, 4, iters),
-            2048.0,
-            ppo_g,
-        );
-    }
+    measure("ppo alone (4 envs)", 2048.0, ppo_g, || {
+        alone(&ppo, &f, od, 4, iters)
+    });
+    measure("ppo 5 in lockstep, per agent", 2048.0, ppo_g, || {
+        together(&ppo, &f, od, 4, 5, iters)
+    });
+    measure("ppo 3 in lockstep, per agent", 2048.0, ppo_g, || {
+        together(&ppo, &f, od, 4, 3, iters)
+    });
+    measure("tdl defaults alone (1 env)", 2048.0, tdl_g, || {
+        alone(&tdl, &f, od, 1, 2)
+    });
+    measure(
+        "tdl defaults 5 in lockstep, per agent",
+        2048.0,
+        tdl_g,
+        || together(&tdl, &f, od, 1, 5, 2),
+    );
+    measure(
+        "tdl defaults 3 in lockstep, per agent",
+        2048.0,
+        tdl_g,
+        || together(&tdl, &f, od, 1, 3, 2),
+    );
+    measure("tdl ppo-shaped alone (4 envs)", 2048.0, ppo_g, || {
+        alone(&tdl_ppo_shape, &f, od, 4, iters)
+    });
     // Off-policy: 400 steps after a 256-step random warm-up, one update of batch 256 each.
     let steps = 400;
     let sac = Sac {
@@ -199,31 +177,19 @@ fn main() {
         ..Td3::default()
     };
     let sf = steps as f64;
-    if wanted("sac alone (400 updates of 256)") {
-        line(
-            "sac alone (400 updates of 256)",
-            alone(&sac, &f, od, 1, 1),
-            sf,
-            0.046760 * sf,
-        );
-    }
-    if wanted("td3 alone (400 updates of 256)") {
-        line(
-            "td3 alone (400 updates of 256)",
-            alone(&td3, &f, od, 1, 1),
-            sf,
-            0.036094 * sf,
-        );
-    }
+    measure("sac alone (400 updates of 256)", sf, 0.046760 * sf, || {
+        alone(&sac, &f, od, 1, 1)
+    });
+    measure("td3 alone (400 updates of 256)", sf, 0.036094 * sf, || {
+        alone(&td3, &f, od, 1, 1)
+    });
     for n in [3usize, 2] {
         for (name, learner, g) in [
             ("sac", &sac as &dyn Learner, 0.046760),
             ("td3", &td3 as &dyn Learner, 0.036094),
         ] {
             let label = format!("{name} {n} in lockstep, per agent");
-            if wanted(&label) {
-                line(&label, together(learner, &f, od, 1, n, 1), sf, g * sf);
-            }
+            measure(&label, sf, g * sf, || together(learner, &f, od, 1, n, 1));
         }
     }
 }
