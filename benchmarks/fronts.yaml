@@ -8,19 +8,22 @@
 # (every one's settings that differ from the suite's are on its line):
 # - EMO-PPO-SA, EMO-TDL-SA: the paper's framework (selection `emodrl`);
 # - EMO-PPO-SA prediction: PGMORL's prediction-guided task selection (docs/algorithms.md);
-# - EMO-PPO-SA extreme: the lever `extreme_iters: 30`, the two corner tasks w = (1, 0) and
-#   (0, 1) train 30 iterations per generation instead of 10 (740 iterations per cell);
-# - EMO-PPO-SA gd, EMO-PPO-SA gd prediction, EMO-TDL-SA gd: the action lever, on
-#   `preset: learnable-gd` (learnable with `action: gd-speed`: a1 picks the next GD when the
-#   last one is reached, a2 the speed; docs/env-model.md section 4). A method's own `env:` replaces the suite's; the map,
-#   the evaluation episodes and the feasible box of a seed are the same under both presets.
+# - EMO-PPO-SA gd tour: the action lever, on `preset: learnable-gd` (learnable with `action:
+#   gd-speed`: a1 picks the next GD when the last one is reached, a2 the speed) with `gd_rank:
+#   tour` (a1 ranks the candidate GDs in the closed tour's order after the last target, so
+#   a1 = -1 flies the tour's visiting order; docs/env-model.md section 4). A method's own `env:`
+#   replaces the suite's; the map, the evaluation episodes and the feasible box of a seed are
+#   the same under both presets;
+# - EMO-PPO-SA gd tour extreme: the same with `extreme_iters: 30` (the two corner tasks w = (1, 0)
+#   and (0, 1) train 30 iterations per generation instead of 10: 740 iterations per cell).
+# The other levers measured at this budget (`extreme_iters` on the velocity action, the `oldest`
+# rank, TDL and the prediction selection under gd-speed) are benchmarks/fronts-levers.yaml.
 # The study these come from, with its numbers, is docs/design.md, "Learned fronts that reach
 # the fast end"; benchmarks/fronts-budgets.yaml holds its smaller budgets.
-# Time: `bench validate` estimates 22.5 minutes on 2 cores for its 21 learning cells; it
-# estimates learnable.yaml at 13.8 minutes, which measured 10 min 22 s alone, so about 17
-# minutes alone here (an estimate: no run of the whole suite alone was measured).
+# Time: measured alone on 2 cores in docs/design.md (the suite with every lever took 37.5 min,
+# which is why the levers moved to fronts-levers.yaml).
 #
-# Run: nice -n 10 ./target/release/bench run benchmarks/fronts.yaml
+# Run: ./target/release/bench run benchmarks/fronts.yaml
 name: fronts
 seeds: [1, 2, 3]
 env: {preset: learnable}
@@ -40,7 +43,5 @@ methods:
   - {name: EMO-PPO-SA, learner: {kind: ppo}, scheduler: {kind: sa}}
   - {name: EMO-PPO-SA prediction, learner: {kind: ppo}, scheduler: {kind: sa}, framework: {selection: prediction}}
   - {name: EMO-TDL-SA, learner: {kind: tdl}, scheduler: {kind: sa}}
-  - {name: EMO-PPO-SA extreme, learner: {kind: ppo}, scheduler: {kind: sa}, framework: {extreme_iters: 30}}
-  - {name: EMO-PPO-SA gd, env: {preset: learnable-gd}, learner: {kind: ppo}, scheduler: {kind: sa}}
-  - {name: EMO-TDL-SA gd, env: {preset: learnable-gd}, learner: {kind: tdl}, scheduler: {kind: sa}}
-  - {name: EMO-PPO-SA gd prediction, env: {preset: learnable-gd}, learner: {kind: ppo}, scheduler: {kind: sa}, framework: {selection: prediction}}
+  - {name: EMO-PPO-SA gd tour, env: {preset: learnable-gd, gd_rank: tour}, learner: {kind: ppo}, scheduler: {kind: sa}}
+  - {name: EMO-PPO-SA gd tour extreme, env: {preset: learnable-gd, gd_rank: tour}, learner: {kind: ppo}, scheduler: {kind: sa}, framework: {extreme_iters: 30}}

@@ -113,6 +113,32 @@ fn a_constant_speed_is_flown_in_every_slot_of_a_harness_cell() {
     }
 }
 
+#[test]
+fn the_tour_rank_at_a1_minus_one_flies_the_tours_visiting_order() {
+    // `gd_rank: tour` with the constant a1 = -1 is the controller [`tour_order`] (which steers
+    // a1 slot by slot under `gd_rank: nearest` to the next GD of the closed tour that is a
+    // candidate) built into the action: the same target in every slot, so the same moves and
+    // the same objectives, bit for bit, on the harness's cells of seeds 1 and 2 at 15 and 30 m/s.
+    for seed in ["[1]", "[2]"] {
+        let by_hand = &cells_of("{preset: learnable-gd, gd_rank: nearest}", seed, 1)[0];
+        let built_in = &cells_of("{preset: learnable-gd, gd_rank: tour}", seed, 1)[0];
+        let v_max = built_in.env.max_speed_mps;
+        for v in [15.0, 30.0] {
+            let a2 = a2_of(v, 10.212_472, v_max);
+            let want = tour_order(by_hand, 1, a2);
+            let got = fixed_action(built_in, 1, [-1.0, a2, -0.8]);
+            assert_eq!(
+                got.map(f64::to_bits),
+                want.map(f64::to_bits),
+                "seed {seed} v {v}"
+            );
+            // And it is not a rank that any constant reproduces: `oldest` differs.
+            let oldest = &cells_of("{preset: learnable-gd}", seed, 1)[0];
+            assert_ne!(fixed_action(oldest, 1, [-1.0, a2, -0.8]), got);
+        }
+    }
+}
+
 /// Fixed-action fronts on `fronts.yaml`'s cells (seeds 1 to 3, 3 episodes, SA): for each rank,
 /// a1 = -1 (the first of the rank) at speeds v_e, 12, 15, 20, 25 and 30 m/s (a3 = -0.8: one GD
 /// uploads, k = round(0.1 N) = 1), and the tour's visiting order ([`tour_order`]) at the same
@@ -126,6 +152,7 @@ fn fixed_action_fronts_diagnostic() {
     for (rank, follow) in [
         (GdRank::Oldest, false),
         (GdRank::Nearest, false),
+        (GdRank::Tour, false),
         (GdRank::Nearest, true),
     ] {
         let name = match follow {

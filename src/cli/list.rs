@@ -17,7 +17,7 @@ use serde_yaml::Value;
 /// the values each takes; the first is the paper's. A unit test parses every value.
 pub const ENV_OPTIONS: [(&str, &[&str]); 10] = [
     ("action", &["polar", "velocity", "gd-speed"]),
-    ("gd_rank", &["oldest", "nearest"]),
+    ("gd_rank", &["oldest", "nearest", "tour"]),
     ("gd_pick", &["on-arrival", "every-slot"]),
     ("boundary", &["hover-penalty", "clip"]),
     ("alpha", &["fraction", "single-nearest"]),
@@ -289,7 +289,7 @@ mod tests {
         let gd: EnvConfig =
             serde_yaml::from_str(&blocks[2].replace("\n  ", "\n")[2..]).expect("parses");
         assert_eq!(gd.action_mode(), ActionMode::GdSpeed);
-        assert!(blocks[2].contains("  gd_rank: oldest  # oldest | nearest\n"));
+        assert!(blocks[2].contains("  gd_rank: oldest  # oldest | nearest | tour\n"));
         // Every listed value (bar the free number) is accepted at its path.
         for (path, values) in ENV_OPTIONS {
             for v in values.iter().filter(|v| !v.contains(' ')) {

@@ -56,6 +56,7 @@ pub fn describe(env: &EnvConfig) -> String {
             match env.gd_rank_mode() {
                 GdRank::Oldest => "oldest head task first",
                 GdRank::Nearest => "nearest first",
+                GdRank::Tour => "in the closed tour's order after the last target",
             },
             match env.gd_pick_mode() {
                 GdPick::OnArrival => "when the last one is reached",

@@ -5,10 +5,10 @@
 //! normalisation (see `normalise`).
 
 use crate::onpolicy::{Core, OnPolicy, OnPolicyAgent};
-use crate::policy::Dims;
+use crate::policy::{ActorCritic, Dims};
 use crate::validate::{check_losses, hidden_layers, invalid};
 use crate::{advantage, lockstep, rollout};
-use mecbench_nn::nn::Activation;
+use mecbench_nn::nn::{self as snn, Activation};
 use mecbench_nn::optim::{AdamConfig, FlatAdam};
 use mecbench_sdk::{
     validate, BuildContext, Learner, LearnerInstance, LearnerWorkload, PluginError, VecEnv,
@@ -68,6 +68,13 @@ pub struct Ppo {
     /// `log_std_init`).
     #[serde(alias = "log_std_init", deserialize_with = "validate::finite")]
     pub init_log_std: f64,
+    /// The Gaussian's initial mean action, one value per action dimension (absent: the
+    /// near-zero mean of the default initialisation). A warm start from a constant-action
+    /// heuristic: the actor's output bias is set to it, so the first policy's mean action is
+    /// that heuristic's (plus 0.01 of the last layer's product). Written out only when given,
+    /// so the cells without it keep their hashes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub init_action_mean: Option<Vec<f64>>,
 }
 
 impl Default for Ppo {
@@ -89,6 +96,7 @@ impl Default for Ppo {
             hidden: vec![64, 64],
             activation: Activation::Tanh,
             init_log_std: 0.0,
+            init_action_mean: None,
         }
     }
 }
@@ -115,6 +123,7 @@ mecbench_sdk::register_plugin! {
         "hidden" => "hidden layer sizes of actor and critic ([64, 64])",
         "activation" => "hidden activation, tanh or relu (tanh)",
         "init_log_std" => "initial log-std of the Gaussian (0)",
+        "init_action_mean" => "initial mean action, one value per action dimension (absent: near 0)",
     ],
 }
 
@@ -234,7 +243,45 @@ fn check(cfg: &Ppo) -> Result<(), PluginError> {
     if cfg.num_minibatches > cfg.steps_per_iter {
         return Err(invalid("ppo", "num_minibatches", "exceeds steps_per_iter"));
     }
+    if let Some(m) = &cfg.init_action_mean {
+        if let Some(x) = m.iter().find(|x| !x.is_finite()) {
+            return Err(invalid(
+                "ppo",
+                "init_action_mean",
+                format!("must hold finite numbers, got {x}"),
+            ));
+        }
+    }
     Ok(())
+}
+
+/// Sets the actor's output bias (member 0 of the last layer of [`ActorCritic`]) to `mean`, one
+/// value per action dimension, and refreshes the CPU copy of the actor.
+fn set_initial_mean(core: &mut Core, mean: &[f64]) -> Result<(), PluginError> {
+    let ad = core.dims.ad;
+    if mean.len() != ad {
+        return Err(invalid(
+            "ppo",
+            "init_action_mean",
+            format!("has {} entries for {ad} action dimensions", mean.len()),
+        ));
+    }
+    let name = format!(
+        "{}.bias",
+        snn::last_layer(ActorCritic::PREFIX, core.hidden.len() + 1)
+    );
+    let vars = core.vs.variables();
+    let bias = vars.get(&name).ok_or_else(|| {
+        PluginError::Training(format!("ppo: the actor's output bias `{name}` is missing"))
+    })?;
+    let values: Vec<f32> = mean.iter().map(|&x| x as f32).collect();
+    let t = Tensor::from_slice(&values)
+        .to_device(core.device)
+        .view([1, ad as i64]);
+    tch::no_grad(|| {
+        bias.select(0, 0).narrow(1, 0, ad as i64).copy_(&t);
+    });
+    core.refresh_cpu()
 }
 
 impl OnPolicy for Ppo {
@@ -246,13 +293,17 @@ impl OnPolicy for Ppo {
 
     fn build_core(&self, ctx: &BuildContext) -> Result<Core, PluginError> {
         check(self)?;
-        Core::new(
+        let mut core = Core::new(
             "ppo",
             ctx,
             &self.hidden,
             self.activation,
             Some(self.init_log_std),
-        )
+        )?;
+        if let Some(m) = &self.init_action_mean {
+            set_initial_mean(&mut core, m)?;
+        }
+        Ok(core)
     }
 
     fn optimiser(&self, core: &Core) -> Result<FlatAdam, PluginError> {
@@ -536,6 +587,66 @@ mod tests {
         assert!((got - (-0.125 - 2f64.ln())).abs() < 1e-6, "{got}");
         let full = mecbench_nn::nn::gaussian_log_prob(&a, &mu, &ls).double_value(&[0]);
         assert!((got - full - (2.0 * std::f64::consts::PI).ln()).abs() < 1e-5);
+    }
+
+    #[test]
+    fn init_action_mean_sets_the_first_policys_mean_action() {
+        // Pendulum: 3 observations, 1 action. The actor's last layer starts at 0.01 of its
+        // PyTorch initialisation (uniform in +-1/sqrt(16) on 16 tanh units, |h| <= 1), so the
+        // first mean action lies within 0.01 x 16 x 0.25 = 0.04 of the output bias: the given
+        // mean with the option, PyTorch's own bias (also within +-0.25) without it.
+        let f = pendulum();
+        let obs = [[0.3f32, -0.8, 1.5], [-1.0, 0.2, -4.0], [0.0, 1.0, 8.0]];
+        let first_means = |p: Ppo| {
+            let mut a = OnPolicyAgent::new(p, &ctx(&f, &[1.0], 7)).expect("agent");
+            obs.map(|o| {
+                let mut out = [0f32];
+                a.act(&o, true, &mut out);
+                out[0]
+            })
+        };
+        let warm = Ppo {
+            init_action_mean: Some(vec![-0.9]),
+            ..tiny()
+        };
+        for m in first_means(warm.clone()) {
+            assert!((m + 0.9).abs() <= 0.04, "{m}");
+        }
+        for m in first_means(tiny()) {
+            assert!(m.abs() <= 0.25 + 0.04, "{m}");
+        }
+        // Everything else is the default initialisation: the same seed gives the same weights
+        // but the output bias.
+        let a = tiny().build_core(&ctx(&f, &[1.0], 7)).expect("core");
+        let b = warm.build_core(&ctx(&f, &[1.0], 7)).expect("core");
+        let diff: Vec<String> =
+            a.vs.variables()
+                .iter()
+                .filter(|(k, v)| !v.equal(&b.vs.variables()[*k]))
+                .map(|(k, _)| k.clone())
+                .collect();
+        assert_eq!(diff, vec!["ac.l2.bias".to_string()]);
+        // The wrong length or a non-finite value is refused, naming the key.
+        let e = Ppo {
+            init_action_mean: Some(vec![0.0, 0.0]),
+            ..tiny()
+        }
+        .build_core(&ctx(&f, &[1.0], 7))
+        .err()
+        .expect("two values for one action");
+        assert!(e.to_string().contains("init_action_mean"), "{e}");
+        assert!(e.to_string().contains("2 entries for 1 action"), "{e}");
+        let e = Ppo {
+            init_action_mean: Some(vec![f64::NAN]),
+            ..tiny()
+        }
+        .build_core(&ctx(&f, &[1.0], 7))
+        .err()
+        .expect("NaN");
+        assert!(e.to_string().contains("finite"), "{e}");
+        // Not given, it is not written out: the cells without it keep their hashes.
+        let yaml = serde_yaml::to_string(&tiny()).expect("yaml");
+        assert!(!yaml.contains("init_action_mean"), "{yaml}");
     }
 
     #[test]

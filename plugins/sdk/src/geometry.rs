@@ -45,6 +45,72 @@ pub fn inside(area_m: [f64; 2], p: &Position) -> bool {
     (0.0..=area_m[0]).contains(&p.x) && (0.0..=area_m[1]).contains(&p.y)
 }
 
+/// Euclidean distance (m), with the argument order the tour has always been built with (the
+/// same bits as [`distance`] of `a`, `b`; kept so that no tour changes by a rounding).
+fn tour_dist(a: Position, b: Position) -> f64 {
+    distance(&b, &a)
+}
+
+/// The most GDs a tour is built through. Its 2-opt makes passes of n^2 / 2 exchanges until
+/// none shortens it, about n^3 work in all: 2000 GDs take well under a second per episode, 10000
+/// took 55 s.
+pub const MAX_TOUR_GDS: usize = 2000;
+
+/// The length of the closed tour visiting `points` in the order `order` and back to the first
+/// (m).
+pub fn tour_length(points: &[Position], order: &[usize]) -> f64 {
+    let n = order.len();
+    (0..n)
+        .map(|k| tour_dist(points[order[k]], points[order[(k + 1) % n]]))
+        .sum()
+}
+
+/// A closed tour through `points`, as the order in which they are visited: starts at the point
+/// nearest `start`, built by nearest neighbour, then improved by 2-opt (first improvement)
+/// until no exchange of two edges shortens it by more than 1e-9 m. The first entry stays the
+/// point nearest `start`. Empty for no points.
+pub fn closed_tour(points: &[Position], start: Position) -> Vec<usize> {
+    let n = points.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    // Nearest neighbour; ties by index.
+    let nearest_to = |p: Position, free: &[bool]| {
+        (0..n)
+            .filter(|&i| free[i])
+            .min_by(|&a, &b| tour_dist(p, points[a]).total_cmp(&tour_dist(p, points[b])))
+    };
+    let mut free = vec![true; n];
+    let mut order = Vec::with_capacity(n);
+    let mut at = start;
+    while let Some(i) = nearest_to(at, &free) {
+        free[i] = false;
+        order.push(i);
+        at = points[i];
+    }
+    // 2-opt: replace edges (a, b) and (c, d) by (a, c) and (b, d) by reversing b..=c.
+    let d = |o: &[usize], i: usize, j: usize| tour_dist(points[o[i]], points[o[j]]);
+    let mut improved = true;
+    while improved {
+        improved = false;
+        for i in 0..n.saturating_sub(2) {
+            for j in i + 2..n {
+                let jn = (j + 1) % n;
+                if jn == i {
+                    continue; // the two edges share a point
+                }
+                let o = &order;
+                let delta = d(o, i, j) + d(o, i + 1, jn) - d(o, i, i + 1) - d(o, j, jn);
+                if delta < -1e-9 {
+                    order[i + 1..=j].reverse();
+                    improved = true;
+                }
+            }
+        }
+    }
+    order
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,5 +1,6 @@
 //! `tour`: a closed tour through every GD, built by nearest neighbour and improved by 2-opt.
 
+pub use mecbench_sdk::geometry::{closed_tour, tour_length, MAX_TOUR_GDS};
 use mecbench_sdk::geometry::{pos, Position};
 use mecbench_sdk::trajectory::{step_length, Curve, Follower};
 use mecbench_sdk::{MapContext, Move, PluginError, SimRng, Trajectory, TrajectoryPlan};
@@ -40,66 +41,6 @@ mecbench_sdk::register_plugin! {
     params: [
         "speed_mps" => "ground speed (m/s), at most the UAV's maximum speed",
     ],
-}
-
-/// The most GDs a tour is built through. Its 2-opt makes passes of n^2 / 2 exchanges until
-/// none shortens it, about n^3 work in all: 2000 GDs take well under a second per episode, 10000
-/// took 55 s.
-pub const MAX_TOUR_GDS: usize = 2000;
-
-/// The length of the closed tour visiting `points` in the order `order` and back to the first
-/// (m).
-pub fn tour_length(points: &[Position], order: &[usize]) -> f64 {
-    let n = order.len();
-    (0..n)
-        .map(|k| dist(points[order[k]], points[order[(k + 1) % n]]))
-        .sum()
-}
-
-/// A closed tour through `points`, as the order in which they are visited: starts at the point
-/// nearest `start`, built by nearest neighbour, then improved by 2-opt (first improvement)
-/// until no exchange of two edges shortens it by more than 1e-9 m. The first entry stays the
-/// point nearest `start`. Empty for no points.
-pub fn closed_tour(points: &[Position], start: Position) -> Vec<usize> {
-    let n = points.len();
-    if n == 0 {
-        return Vec::new();
-    }
-    // Nearest neighbour; ties by index.
-    let nearest_to = |p: Position, free: &[bool]| {
-        (0..n)
-            .filter(|&i| free[i])
-            .min_by(|&a, &b| dist(p, points[a]).total_cmp(&dist(p, points[b])))
-    };
-    let mut free = vec![true; n];
-    let mut order = Vec::with_capacity(n);
-    let mut at = start;
-    while let Some(i) = nearest_to(at, &free) {
-        free[i] = false;
-        order.push(i);
-        at = points[i];
-    }
-    // 2-opt: replace edges (a, b) and (c, d) by (a, c) and (b, d) by reversing b..=c.
-    let d = |o: &[usize], i: usize, j: usize| dist(points[o[i]], points[o[j]]);
-    let mut improved = true;
-    while improved {
-        improved = false;
-        for i in 0..n.saturating_sub(2) {
-            for j in i + 2..n {
-                let jn = (j + 1) % n;
-                if jn == i {
-                    continue; // the two edges share a point
-                }
-                let o = &order;
-                let delta = d(o, i, j) + d(o, i + 1, jn) - d(o, i, i + 1) - d(o, j, jn);
-                if delta < -1e-9 {
-                    order[i + 1..=j].reverse();
-                    improved = true;
-                }
-            }
-        }
-    }
-    order
 }
 
 /// The tour as a curve: u is the distance flown along it from its first GD (m).

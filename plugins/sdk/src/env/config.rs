@@ -400,6 +400,20 @@ impl EnvConfig {
     /// [`MAX_SLOT_S`]). The message names the field.
     pub fn check(&self) -> Result<(), (String, String)> {
         check_limits(self)?;
+        if self.action_mode() == ActionMode::GdSpeed
+            && self.gd_rank_mode() == GdRank::Tour
+            && self.gds > crate::geometry::MAX_TOUR_GDS
+        {
+            return Err((
+                "gds".into(),
+                format!(
+                    "{} GDs are over `gd_rank: tour`'s limit of {} GDs (time: the tour's 2-opt, \
+                     about n^3 work, runs at every reset)",
+                    self.gds,
+                    crate::geometry::MAX_TOUR_GDS
+                ),
+            ));
+        }
         if !(1..=2).contains(&self.pendulum_objectives) {
             return Err((
                 "pendulum_objectives".into(),
@@ -736,6 +750,16 @@ gd_rank: nearest",
         )
         .expect("parses");
         assert_eq!(c.resolved().gd_rank, Some(GdRank::Nearest));
+        let c = parse("preset: learnable-gd\ngd_rank: tour").expect("parses");
+        assert_eq!(c.resolved().gd_rank, Some(GdRank::Tour));
+        assert!(c.check().is_ok());
+        // The tour's 2-opt runs at every reset: at most MAX_TOUR_GDS (2000) GDs under it.
+        let big = parse("preset: learnable-gd\ngd_rank: tour\ngds: 2001").expect("parses");
+        let (key, why) = big.check().expect_err("over the tour's limit");
+        assert_eq!(key, "gds");
+        assert!(why.contains("2001 GDs") && why.contains("2000"), "{why}");
+        let ok = parse("preset: learnable-gd\ngd_rank: oldest\ngds: 2001").expect("parses");
+        assert!(ok.check().is_ok());
         assert!(parse("gd_rank: farthest").is_err());
         let c = parse("preset: learnable-gd\ngd_pick: every-slot").expect("parses");
         assert_eq!(c.resolved().gd_pick, Some(GdPick::EverySlot));

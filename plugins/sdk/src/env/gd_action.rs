@@ -6,7 +6,8 @@
 //! - the candidates are the GDs with buffered work that lie outside the coverage disc at the
 //!   slot's start (one inside it uploads this slot without a move, by the alpha rule);
 //! - they are ranked by [`GdRank`]: `oldest` (the oldest head task first, ties by distance, then
-//!   index) or `nearest` (the nearest first, ties by index); a1 in [-1, 1] picks rank
+//!   index), `nearest` (the nearest first, ties by index) or `tour` (the closed tour's order,
+//!   cyclically from the last target); a1 in [-1, 1] picks rank
 //!   `j = min(floor((a1 + 1) / 2 * K), K - 1)` of the K candidates, so a1 = -1 is the first;
 //! - when it picks, by [`GdPick`]: `on-arrival` (the default) keeps the GD picked last while it
 //!   is still a candidate, so a1 matters only in the slot after the target entered the
@@ -38,6 +39,12 @@ pub enum GdRank {
     /// The nearest GD first (ties by GD index): a constant a1 = -1 flies to the nearest GD with
     /// work, greedy nearest neighbour.
     Nearest,
+    /// The order of the closed tour through every GD (the `tour` trajectory's: nearest
+    /// neighbour from the UAV's start position, then 2-opt; built at each reset), counted
+    /// cyclically from the last target (from the tour's first GD before any): the last target
+    /// first while it is still a candidate, then the GDs after it. A constant a1 = -1 flies the
+    /// tour's visiting order, passing over a GD without work or inside the coverage disc.
+    Tour,
 }
 
 /// When `action: gd-speed`'s a1 picks a new target GD.
@@ -54,17 +61,43 @@ pub enum GdPick {
 }
 
 /// The target of this slot: `current` when `pick` is `on-arrival` and `current` is among
-/// `cands`, else [`pick`]'s.
+/// `cands`, else [`pick`]'s. `tour_pos[i]` is GD i's place in the closed tour (used by
+/// [`GdRank::Tour`] only; may be empty otherwise).
 pub(super) fn target(
     cands: &mut [Candidate],
     current: Option<usize>,
     mode: GdPick,
     rank: GdRank,
     a1: f64,
+    tour_pos: &[usize],
 ) -> Option<usize> {
     match current {
         Some(i) if mode == GdPick::OnArrival && cands.iter().any(|c| c.2 == i) => Some(i),
-        _ => pick(cands, rank, a1),
+        _ => pick(cands, rank, a1, Tour::from(tour_pos, current)),
+    }
+}
+
+/// What [`GdRank::Tour`] ranks by: every GD's place in the closed tour and the place counted
+/// from (the last target's, else 0).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Tour<'a> {
+    /// `pos[i]`: GD i's index in the tour's visiting order.
+    pos: &'a [usize],
+    /// The place the count starts from.
+    from: usize,
+}
+
+impl<'a> Tour<'a> {
+    /// The ranking after the target `last` (from the tour's first GD when `None`).
+    pub(super) fn from(pos: &'a [usize], last: Option<usize>) -> Self {
+        let from = last.and_then(|i| pos.get(i).copied()).unwrap_or(0);
+        Tour { pos, from }
+    }
+
+    /// GD i's rank key: its place after `from`, cyclically, in `0..n`.
+    fn key(&self, i: usize) -> usize {
+        let n = self.pos.len().max(1);
+        (self.pos.get(i).copied().unwrap_or(0) + n - self.from % n) % n
     }
 }
 
@@ -73,8 +106,9 @@ pub(super) fn target(
 pub(super) type Candidate = (f64, f64, usize);
 
 /// The GD index at rank `j(a1)` of `cands` under `rank` (module docs), or `None` for no
-/// candidate. Reorders `cands` (a partial selection, O(K)).
-pub(super) fn pick(cands: &mut [Candidate], rank: GdRank, a1: f64) -> Option<usize> {
+/// candidate; `tour` is read by [`GdRank::Tour`] only. Reorders `cands` (a partial selection,
+/// O(K)).
+pub(super) fn pick(cands: &mut [Candidate], rank: GdRank, a1: f64, tour: Tour) -> Option<usize> {
     let k = cands.len();
     if k == 0 {
         return None;
@@ -94,6 +128,7 @@ pub(super) fn pick(cands: &mut [Candidate], rank: GdRank, a1: f64) -> Option<usi
         GdRank::Nearest => {
             cands.select_nth_unstable_by(j, |x, y| x.1.total_cmp(&y.1).then(x.2.cmp(&y.2)))
         }
+        GdRank::Tour => cands.select_nth_unstable_by_key(j, |c| (tour.key(c.2), c.2)),
     };
     Some(i)
 }
@@ -131,11 +166,14 @@ mod tests {
     use super::*;
     use crate::geometry::pos;
 
+    /// No tour: the ranks that do not read one.
+    const NO_TOUR: Tour<'static> = Tour { pos: &[], from: 0 };
+
     #[test]
     fn rank_by_a1() {
         // (head generated s, distance m, index): GD 4 oldest, GD 1 nearest.
         let base: Vec<Candidate> = vec![(3.0, 200.0, 0), (5.0, 120.0, 1), (1.0, 400.0, 4)];
-        let at = |rank, a1| pick(&mut base.clone(), rank, a1);
+        let at = |rank, a1| pick(&mut base.clone(), rank, a1, NO_TOUR);
         // K = 3: a1 = -1 -> j = 0; a1 = 0 -> floor(1.5) = 1; a1 = 1 -> floor(3) capped at 2.
         assert_eq!(at(GdRank::Oldest, -1.0), Some(4));
         assert_eq!(at(GdRank::Oldest, 0.0), Some(0));
@@ -151,17 +189,50 @@ mod tests {
         assert_eq!(at(GdRank::Oldest, f64::NAN), Some(0));
         // Ties: equal ages go by distance, then index; equal distances by index.
         let mut tie = vec![(2.0, 300.0, 7), (2.0, 150.0, 9), (2.0, 150.0, 3)];
-        assert_eq!(pick(&mut tie, GdRank::Oldest, -1.0), Some(3));
-        assert_eq!(pick(&mut tie, GdRank::Oldest, 1.0), Some(7));
-        assert_eq!(pick(&mut tie, GdRank::Nearest, 0.0), Some(9));
-        assert_eq!(pick(&mut [], GdRank::Nearest, 0.0), None);
+        assert_eq!(pick(&mut tie, GdRank::Oldest, -1.0, NO_TOUR), Some(3));
+        assert_eq!(pick(&mut tie, GdRank::Oldest, 1.0, NO_TOUR), Some(7));
+        assert_eq!(pick(&mut tie, GdRank::Nearest, 0.0, NO_TOUR), Some(9));
+        assert_eq!(pick(&mut [], GdRank::Nearest, 0.0, NO_TOUR), None);
         // `on-arrival` keeps a target that is still a candidate, whatever a1 says.
-        let t = |cur, mode, a1| target(&mut base.clone(), cur, mode, GdRank::Oldest, a1);
+        let t = |cur, mode, a1| target(&mut base.clone(), cur, mode, GdRank::Oldest, a1, &[]);
         assert_eq!(t(Some(1), GdPick::OnArrival, -1.0), Some(1));
         assert_eq!(t(Some(1), GdPick::EverySlot, -1.0), Some(4));
         // A target no longer among the candidates (here GD 2) is replaced by a1's pick.
         assert_eq!(t(Some(2), GdPick::OnArrival, -1.0), Some(4));
         assert_eq!(t(None, GdPick::OnArrival, 1.0), Some(1));
+    }
+
+    #[test]
+    fn the_tour_rank_counts_on_from_the_last_target() {
+        // Five GDs visited in the tour order 3, 0, 4, 1, 2: their places are pos[3] = 0,
+        // pos[0] = 1, pos[4] = 2, pos[1] = 3, pos[2] = 4. Ages and distances are ignored.
+        let pos = [1, 3, 4, 0, 2];
+        let c = |i: usize| (i as f64, 100.0 * (5 - i) as f64, i);
+        let at = |cands: &[usize], last, a1| {
+            let mut v: Vec<Candidate> = cands.iter().map(|&i| c(i)).collect();
+            pick(&mut v, GdRank::Tour, a1, Tour::from(&pos, last))
+        };
+        // After GD 0 (place 1): GD 4 (place 2, key 1), GD 1 (key 2), GD 2 (key 3); K = 3, so
+        // a1 = -1, 0, 1 pick ranks 0, 1, 2.
+        assert_eq!(at(&[1, 2, 4], Some(0), -1.0), Some(4));
+        assert_eq!(at(&[1, 2, 4], Some(0), 0.0), Some(1));
+        assert_eq!(at(&[1, 2, 4], Some(0), 1.0), Some(2));
+        // The count wraps round: after GD 1 (place 3) come GD 2 (place 4) and GD 3 (place 0).
+        assert_eq!(at(&[4, 3], Some(1), -1.0), Some(3));
+        assert_eq!(at(&[4, 2], Some(1), -1.0), Some(2));
+        // The last target, still a candidate, ranks first (what `every-slot` keeps).
+        assert_eq!(at(&[1, 0, 4], Some(0), -1.0), Some(0));
+        // Before any target the count starts at the tour's first GD (GD 3, place 0).
+        assert_eq!(at(&[1, 2, 4], None, -1.0), Some(4));
+        assert_eq!(at(&[1, 2, 3], None, -1.0), Some(3));
+        // `on-arrival` keeps a target still among the candidates; once it is reached, a1 = -1
+        // takes the next of the tour.
+        let mut v: Vec<Candidate> = [1, 4].iter().map(|&i| c(i)).collect();
+        let t = target(&mut v, Some(1), GdPick::OnArrival, GdRank::Tour, -1.0, &pos);
+        assert_eq!(t, Some(1));
+        let mut v: Vec<Candidate> = [1, 4].iter().map(|&i| c(i)).collect();
+        let t = target(&mut v, Some(0), GdPick::OnArrival, GdRank::Tour, -1.0, &pos);
+        assert_eq!(t, Some(4));
     }
 
     #[test]

@@ -3,7 +3,7 @@
 use super::buffers::{BufferedTask, GdBuffers};
 use super::gd_action;
 use super::physics::Physics;
-use super::{ActionMode, AlphaMode, BitsFeature, BoundaryMode, EnvConfig, MinSpeed};
+use super::{ActionMode, AlphaMode, BitsFeature, BoundaryMode, EnvConfig, GdRank, MinSpeed};
 use crate::geometry::{self, pos, Position};
 use crate::learner::DirectControl;
 use crate::rng::{stream_rng, SimRng};
@@ -126,6 +126,9 @@ pub struct UavMecEnv {
     last_heading: f64,
     /// The GD `action: gd-speed` flies to (module `gd_action`).
     gd_target: Option<usize>,
+    /// `tour_pos[i]`: GD i's place in the episode's closed tour, for `gd_rank: tour` (built at
+    /// each reset from the UAV's start; empty under the other ranks).
+    tour_pos: Vec<usize>,
     // scratch, reused every slot
     order: Vec<usize>,
     started: Vec<bool>,
@@ -159,6 +162,7 @@ impl UavMecEnv {
             min_move_m,
             last_heading: 0.0,
             gd_target: None,
+            tour_pos: Vec::new(),
             scheduler,
             gd_pos: gd_pos.into(),
             slot: 0,
@@ -216,6 +220,14 @@ impl UavMecEnv {
         self.start = self.uav;
         self.last_heading = 0.0;
         self.gd_target = None;
+        if self.cfg.action_mode() == ActionMode::GdSpeed && self.cfg.gd_rank_mode() == GdRank::Tour
+        {
+            let order = geometry::closed_tour(&self.gd_pos, self.start);
+            self.tour_pos.resize(order.len(), 0);
+            for (k, &i) in order.iter().enumerate() {
+                self.tour_pos[i] = k;
+            }
+        }
         self.slot = 0;
         self.gds.clear();
         self.queue.clear();
@@ -478,7 +490,14 @@ impl UavMecEnv {
         }
         let area = self.cfg.area_m;
         let (mode, rank) = (self.cfg.gd_pick_mode(), self.cfg.gd_rank_mode());
-        self.gd_target = gd_action::target(&mut self.eligible, self.gd_target, mode, rank, a[0]);
+        self.gd_target = gd_action::target(
+            &mut self.eligible,
+            self.gd_target,
+            mode,
+            rank,
+            a[0],
+            &self.tour_pos,
+        );
         let to = self
             .gd_target
             .map_or(pos(area[0] / 2.0, area[1] / 2.0), |i| self.gd_pos[i]);
