@@ -73,7 +73,7 @@ pub(super) fn target(
 ) -> Option<usize> {
     match current {
         Some(i) if mode == GdPick::OnArrival && cands.iter().any(|c| c.2 == i) => Some(i),
-        _ => pick(cands, rank, a1, Tour::from(tour_pos, current)),
+        _ => pick(cands, rank, a1, Tour::after(tour_pos, current)),
     }
 }
 
@@ -89,7 +89,7 @@ pub(super) struct Tour<'a> {
 
 impl<'a> Tour<'a> {
     /// The ranking after the target `last` (from the tour's first GD when `None`).
-    pub(super) fn from(pos: &'a [usize], last: Option<usize>) -> Self {
+    pub(super) fn after(pos: &'a [usize], last: Option<usize>) -> Self {
         let from = last.and_then(|i| pos.get(i).copied()).unwrap_or(0);
         Tour { pos, from }
     }
@@ -210,7 +210,7 @@ mod tests {
         let c = |i: usize| (i as f64, 100.0 * (5 - i) as f64, i);
         let at = |cands: &[usize], last, a1| {
             let mut v: Vec<Candidate> = cands.iter().map(|&i| c(i)).collect();
-            pick(&mut v, GdRank::Tour, a1, Tour::from(&pos, last))
+            pick(&mut v, GdRank::Tour, a1, Tour::after(&pos, last))
         };
         // After GD 0 (place 1): GD 4 (place 2, key 1), GD 1 (key 2), GD 2 (key 3); K = 3, so
         // a1 = -1, 0, 1 pick ranks 0, 1, 2.
