@@ -491,8 +491,12 @@ mod tests {
 
     /// SAC and TD3 on Pendulum (two env copies) and on the two-objective bandit (w = (0.3,
     /// 0.7)), fixed seeds: the numbers the learners gave before they shared one agent type
-    /// (printed by this test's first version, on commit 01c370e), compared exactly, so that the refactoring is
-    /// shown to change no arithmetic. They come from this machine's libtorch build (one thread).
+    /// (printed by this test's first version, on commit 01c370e), so that the refactoring is
+    /// shown to change no arithmetic. They are exact on the CPU they were printed on (AVX-512
+    /// kernels of libtorch, one thread); another CPU takes other kernels (this test runs
+    /// outside the reproducible mode), whose rounding moved case 2's values by at most 3e-9
+    /// on an AVX2 EPYC (4e-9 relative for the fingerprints, 5e-8 for a loss of 0.035). So each
+    /// value is compared to 1e-7 relative plus 1e-9 absolute.
     #[test]
     fn sac_and_td3_train_as_before_the_shared_agent() {
         let cases = [
@@ -576,7 +580,14 @@ mod tests {
             } else {
                 run(yaml, &bandit_ctx([0.3, 0.7], 4), bandit_envs())
             };
-            assert_eq!(got, expected[i], "case {i}: {yaml}");
+            let (want, g) = (&expected[i], &got);
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-7 * a.abs().max(b.abs()) + 1e-9;
+            let same = want.0.len() == g.0.len()
+                && want.2.len() == g.2.len()
+                && want.0.iter().zip(&g.0).all(|(a, b)| close(*a, *b))
+                && close(want.1, g.1)
+                && want.2.iter().zip(&g.2).all(|(a, b)| close(*a, *b));
+            assert!(same, "case {i}: {yaml}\n got {g:?}\nwant {want:?}");
         }
     }
 }
