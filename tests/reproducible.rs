@@ -25,12 +25,13 @@ methods:
   - {name: td3, learner: {kind: td3, learning_starts: 20, steps_per_iter: 40, batch_size: 32, hidden: [64, 64]}, scheduler: {kind: sa}, weight: [0.5, 0.5]}
 ";
 
-/// The kernel variables a test run may inherit, cleared before each run's own.
-const CLEARED: [&str; 4] = [
+/// The kernel and allocator variables a test run may inherit, cleared before each run's own.
+const CLEARED: [&str; 5] = [
     "ATEN_CPU_CAPABILITY",
     "MKL_CBWR",
     "MKL_ENABLE_INSTRUCTIONS",
     "MKL_DEBUG_CPU_TYPE",
+    "GLIBC_TUNABLES",
 ];
 
 /// `bench run SUITE --out OUT --quiet --jobs 1 EXTRA...` with only the variables `vars` of
@@ -116,10 +117,10 @@ fn the_reproducible_mode_gives_the_same_bits_on_every_kernel_path() {
 }
 
 #[test]
-fn outside_the_mode_the_run_records_the_kernels_it_had() {
+fn outside_the_mode_the_run_records_the_kernels_and_allocator_it_had() {
     let (tmp, suite) = common::suite_in_tempdir(TINY);
     let out = tmp.path().join("native");
-    run(&suite, &out, &[("ATEN_CPU_CAPABILITY", "avx2")], &[]);
+    let tuned = run(&suite, &out, &[("ATEN_CPU_CAPABILITY", "avx2")], &[]);
     let a = arithmetic(&out);
     assert!(!a.reproducible);
     assert_eq!(
@@ -134,6 +135,16 @@ fn outside_the_mode_the_run_records_the_kernels_it_had() {
     assert!(a.libtorch_version.is_some_and(|v| v.starts_with("2.")));
     assert_eq!(a.intra_op_threads, 1);
     assert_eq!(a.jobs, 1);
+    // bench started itself again with the allocator's settings (glibc), which change no bit:
+    // the records equal those of a run with the caller's own, here glibc's defaults.
+    let glibc = cfg!(all(target_os = "linux", target_env = "gnu"));
+    let want = glibc.then(|| mecbench::suite::arith::ALLOCATOR_TUNABLES.to_string());
+    assert_eq!(a.allocator, want);
+    let own = tmp.path().join("own");
+    let vars = [("ATEN_CPU_CAPABILITY", "avx2"), ("GLIBC_TUNABLES", "")];
+    let recs = run(&suite, &own, &vars, &[]);
+    assert_eq!(arithmetic(&own).allocator.as_deref(), Some(""));
+    assert_eq!(tuned, recs, "the allocator's settings changed a record");
 }
 
 #[test]

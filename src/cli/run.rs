@@ -86,8 +86,11 @@ pub fn cmd(args: Args) -> anyhow::Result<i32> {
         check_resumed_shard(dir, now)?;
     }
     let s = load(&path)?;
-    if (reproducible || s.suite.reproducible) && !crate::results::arith::reproducible_in_force() {
-        return restart_reproducible();
+    let needs_mode =
+        (reproducible || s.suite.reproducible) && !crate::results::arith::reproducible_in_force();
+    let vars = restart_vars(needs_mode, std::env::var_os("GLIBC_TUNABLES").is_some());
+    if !vars.is_empty() {
+        return restart_with(&vars);
     }
     let opts = RunOptions {
         out,
@@ -132,28 +135,46 @@ pub fn cmd(args: Args) -> anyhow::Result<i32> {
     })
 }
 
-/// Starts this `bench` again, with the same arguments, in the reproducible mode: libtorch reads
-/// `ATEN_CPU_CAPABILITY` once, at its first kernel, and MKL reads `MKL_CBWR` once, so the
-/// variables must be in the environment from the process's start. On Unix the process is
-/// replaced (`exec`); returns only on failure.
-fn restart_reproducible() -> anyhow::Result<i32> {
-    let exe = std::env::current_exe().context("the reproducible mode: finding bench itself")?;
+/// The variables `bench run` must start itself again with, if any: the reproducible mode's
+/// ([`REPRODUCIBLE_VARS`](crate::suite::arith::REPRODUCIBLE_VARS)) when the run needs the mode
+/// and it is not in force, and on Linux with glibc the allocator's settings
+/// ([`ALLOCATOR_TUNABLES`](crate::suite::arith::ALLOCATOR_TUNABLES)) when the caller set no
+/// `GLIBC_TUNABLES` (a caller's own, even an empty one, is kept). Empty: run as it is.
+pub(crate) fn restart_vars(
+    needs_mode: bool,
+    tunables_set: bool,
+) -> Vec<(&'static str, &'static str)> {
+    let mut vars = Vec::new();
+    if needs_mode {
+        vars.extend(crate::suite::arith::REPRODUCIBLE_VARS);
+    }
+    if cfg!(all(target_os = "linux", target_env = "gnu")) && !tunables_set {
+        vars.push(("GLIBC_TUNABLES", crate::suite::arith::ALLOCATOR_TUNABLES));
+    }
+    vars
+}
+
+/// Starts this `bench` again, with the same arguments and `vars` added to its environment:
+/// libtorch reads `ATEN_CPU_CAPABILITY` once, at its first kernel, MKL reads `MKL_CBWR` once,
+/// and glibc reads `GLIBC_TUNABLES` at the process's start, so they must be in the environment
+/// from the start. On Unix the process is replaced (`exec`); returns only on failure.
+fn restart_with(vars: &[(&str, &str)]) -> anyhow::Result<i32> {
+    let exe = std::env::current_exe().context("starting bench again: finding bench itself")?;
     let mut cmd = std::process::Command::new(exe);
     cmd.args(std::env::args_os().skip(1));
-    for (k, v) in crate::suite::arith::REPRODUCIBLE_VARS {
-        cmd.env(k, v);
-    }
+    cmd.envs(vars.iter().copied());
     #[cfg(unix)]
     {
         use std::os::unix::process::CommandExt;
         let e = cmd.exec();
-        Err(anyhow::Error::new(e).context("the reproducible mode: starting bench again"))
+        Err(anyhow::Error::new(e)
+            .context("starting bench again with its kernel and allocator settings"))
     }
     #[cfg(not(unix))]
     {
         let status = cmd
             .status()
-            .context("the reproducible mode: starting bench again")?;
+            .context("starting bench again with its kernel settings")?;
         Ok(status.code().unwrap_or(exit::CELL_FAILED))
     }
 }
@@ -188,4 +209,28 @@ fn write_baseline(b: &std::path::Path, outcome: &crate::run::RunOutcome) -> anyh
         println!("baseline written to {}", b.display());
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::restart_vars;
+    use crate::suite::arith::{ALLOCATOR_TUNABLES, REPRODUCIBLE_VARS};
+
+    #[test]
+    fn bench_restarts_only_for_what_is_missing() {
+        let glibc = cfg!(all(target_os = "linux", target_env = "gnu"));
+        let alloc: Vec<(&str, &str)> = if glibc {
+            vec![("GLIBC_TUNABLES", ALLOCATOR_TUNABLES)]
+        } else {
+            vec![]
+        };
+        // Nothing missing: no restart.
+        assert!(restart_vars(false, true).is_empty());
+        // The caller's own allocator settings are kept; the mode's variables are added.
+        assert_eq!(restart_vars(true, true), REPRODUCIBLE_VARS.to_vec());
+        assert_eq!(restart_vars(false, false), alloc);
+        let mut both = REPRODUCIBLE_VARS.to_vec();
+        both.extend(alloc);
+        assert_eq!(restart_vars(true, false), both);
+    }
 }

@@ -148,6 +148,7 @@ pub fn arithmetic_now(jobs: usize) -> Arithmetic {
         intra_op_threads: 1,
         jobs,
         kernel_env: env,
+        allocator: std::env::var("GLIBC_TUNABLES").ok(),
     }
 }
 

@@ -28,6 +28,16 @@ pub const REPRODUCIBLE_VARS: [(&str, &str); 2] = [
     ("MKL_CBWR", "COMPATIBLE"),
 ];
 
+/// The glibc allocator settings `bench run` starts itself with when the caller set no
+/// `GLIBC_TUNABLES` (Linux, glibc): blocks up to 32 MiB come from the heap rather than their own
+/// `mmap`, and freed heap memory is kept up to 1 GiB rather than handed back to the kernel. The
+/// default settings return libtorch's freed activations and gradients to the kernel after
+/// every update and fault them in again at the next one (`clear_page`, page faults: 10% of an
+/// off-policy cell's time, docs/design.md, "Arithmetic limit"). They change no value, only the
+/// time: the records are the same bits with and without them.
+pub const ALLOCATOR_TUNABLES: &str =
+    "glibc.malloc.mmap_threshold=33554432:glibc.malloc.trim_threshold=1073741824";
+
 /// The arithmetic of a run.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -55,6 +65,11 @@ pub struct Arithmetic {
     pub jobs: usize,
     /// Each variable of [`KERNEL_VARS`]: its value when the run started (`null`: unset).
     pub kernel_env: BTreeMap<String, Option<String>>,
+    /// The allocator's settings in force (`GLIBC_TUNABLES` when the run started; `bench run`
+    /// sets [`ALLOCATOR_TUNABLES`] when the caller set none). They change the speed only, never
+    /// a bit, so [`Arithmetic::differences`] does not compare them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub allocator: Option<String>,
 }
 
 impl Arithmetic {
@@ -146,6 +161,7 @@ mod tests {
             intra_op_threads: 1,
             jobs: 2,
             kernel_env: BTreeMap::new(),
+            allocator: None,
         }
     }
 
