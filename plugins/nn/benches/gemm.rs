@@ -10,37 +10,11 @@
 
 use tch::{Device, Kind, Tensor};
 
-/// This thread's CPU time in seconds.
-fn cpu() -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| {
-            s.split_whitespace()
-                .next()
-                .and_then(|x| x.parse::<f64>().ok())
-        })
-        .map_or(0.0, |ns| ns * 1e-9)
-}
+mod common;
 
-/// Best GFLOP/s of `f` doing `flops` per call.
-fn rate(flops: f64, mut f: impl FnMut()) -> (f64, f64) {
-    // Calibrate to about 0.1 s a run.
-    let t0 = cpu();
-    let mut calls = 0u64;
-    while cpu() - t0 < 0.02 {
-        f();
-        calls += 1;
-    }
-    let per = (cpu() - t0) / calls as f64;
-    let reps = ((0.1 / per) as u64).max(1);
-    let mut best = f64::INFINITY;
-    for _ in 0..7 {
-        let t = cpu();
-        for _ in 0..reps {
-            f();
-        }
-        best = best.min((cpu() - t) / reps as f64);
-    }
+/// Best GFLOP/s of `f` doing `flops` per call, and its microseconds per call.
+fn rate(flops: f64, f: impl FnMut()) -> (f64, f64) {
+    let best = common::best_s(f);
     (flops / best / 1e9, best * 1e6)
 }
 

@@ -18,37 +18,11 @@
 
 use tch::{Device, Kind, Tensor};
 
-/// This thread's CPU time in seconds.
-fn cpu() -> f64 {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()
-        .and_then(|s| {
-            s.split_whitespace()
-                .next()
-                .and_then(|x| x.parse::<f64>().ok())
-        })
-        .map_or(0.0, |ns| ns * 1e-9)
-}
+mod common;
 
 /// Best microseconds per call of `f`.
-fn best_us(mut f: impl FnMut()) -> f64 {
-    let t0 = cpu();
-    let mut calls = 0u64;
-    while cpu() - t0 < 0.02 {
-        f();
-        calls += 1;
-    }
-    let per = (cpu() - t0) / calls as f64;
-    let reps = ((0.1 / per) as u64).max(1);
-    let mut best = f64::INFINITY;
-    for _ in 0..7 {
-        let t = cpu();
-        for _ in 0..reps {
-            f();
-        }
-        best = best.min((cpu() - t) / reps as f64);
-    }
-    best * 1e6
+fn best_us(f: impl FnMut()) -> f64 {
+    common::best_s(f) * 1e6
 }
 
 /// Rows and columns a register block of the product kernel covers (8 SSE accumulators).
@@ -137,8 +111,8 @@ struct Mlp {
     w: [Vec<f32>; 3],
     wt: [Vec<f32>; 3],
     b: [Vec<f32>; 3],
+    /// Each layer's output: the two hidden layers' after tanh, then the MLP's `y`.
     act: [Vec<f32>; 3],
-    y: Vec<f32>,
     grad_w: [Vec<f32>; 3],
     grad_b: [Vec<f32>; 3],
     delta: [Vec<f32>; 3],
@@ -156,20 +130,13 @@ fn rational_tanh(x: f32) -> f32 {
 
 impl Mlp {
     fn new(dims: [usize; 4], rows: usize, from: &[Tensor]) -> Mlp {
-        let v = |t: &Tensor| -> Vec<f32> {
-            let t = t.contiguous().view(-1);
-            let mut out = vec![0f32; t.numel()];
-            t.copy_data(&mut out, t.numel());
-            out
-        };
-        let w = [v(&from[0]), v(&from[2]), v(&from[4])];
-        let wt = [v(&from[0].tr()), v(&from[2].tr()), v(&from[4].tr())];
-        let b = [v(&from[1]), v(&from[3]), v(&from[5])];
+        let w = [0, 2, 4].map(|i| to_vec(&from[i]));
+        let wt = [0, 2, 4].map(|i| to_vec(&from[i].tr()));
+        let b = [1, 3, 5].map(|i| to_vec(&from[i]));
         let zeros = |n: usize| vec![0f32; n];
         Mlp {
             dims,
-            act: [zeros(rows * dims[1]), zeros(rows * dims[2]), zeros(0)],
-            y: zeros(rows * dims[3]),
+            act: [0, 1, 2].map(|i| zeros(rows * dims[i + 1])),
             grad_w: [0, 1, 2].map(|i| zeros(dims[i] * dims[i + 1])),
             grad_b: [0, 1, 2].map(|i| zeros(dims[i + 1])),
             delta: [0, 1, 2].map(|i| zeros(rows * dims[i + 1])),
@@ -182,36 +149,23 @@ impl Mlp {
     /// Forward and backward of `sum(y * g)` on the rows `x`.
     fn pass(&mut self, x: &[f32], g: &[f32], rows: usize, tanh: fn(f32) -> f32) {
         let [d0, d1, d2, d3] = self.dims;
-        gemm(
-            x,
-            &self.w[0],
-            Some(&self.b[0]),
-            rows,
-            d0,
-            d1,
-            &mut self.act[0],
-        );
-        self.act[0].iter_mut().for_each(|v| *v = tanh(*v));
-        let (a0, rest) = self.act.split_at_mut(1);
-        gemm(
-            &a0[0],
-            &self.w[1],
-            Some(&self.b[1]),
-            rows,
-            d1,
-            d2,
-            &mut rest[0],
-        );
-        rest[0].iter_mut().for_each(|v| *v = tanh(*v));
-        gemm(
-            &rest[0],
-            &self.w[2],
-            Some(&self.b[2]),
-            rows,
-            d2,
-            d3,
-            &mut self.y,
-        );
+        for l in 0..3 {
+            let (done, rest) = self.act.split_at_mut(l);
+            let input: &[f32] = if l == 0 { x } else { &done[l - 1] };
+            let (n_in, n_out) = (self.dims[l], self.dims[l + 1]);
+            gemm(
+                input,
+                &self.w[l],
+                Some(&self.b[l]),
+                rows,
+                n_in,
+                n_out,
+                &mut rest[0],
+            );
+            if l < 2 {
+                rest[0].iter_mut().for_each(|v| *v = tanh(*v));
+            }
+        }
         // Backward: the output's delta is g.
         self.delta[2].copy_from_slice(g);
         gemm_tn(&self.act[1], g, rows, d2, d3, &mut self.grad_w[2]);

@@ -45,12 +45,6 @@ pub fn inside(area_m: [f64; 2], p: &Position) -> bool {
     (0.0..=area_m[0]).contains(&p.x) && (0.0..=area_m[1]).contains(&p.y)
 }
 
-/// Euclidean distance (m), with the argument order the tour has always been built with (the
-/// same bits as [`distance`] of `a`, `b`; kept so that no tour changes by a rounding).
-fn tour_dist(a: Position, b: Position) -> f64 {
-    distance(&b, &a)
-}
-
 /// The most GDs a tour is built through. Its 2-opt makes passes of n^2 / 2 exchanges until
 /// none shortens it, about n^3 work in all: 2000 GDs take well under a second per episode, 10000
 /// took 55 s.
@@ -61,7 +55,7 @@ pub const MAX_TOUR_GDS: usize = 2000;
 pub fn tour_length(points: &[Position], order: &[usize]) -> f64 {
     let n = order.len();
     (0..n)
-        .map(|k| tour_dist(points[order[k]], points[order[(k + 1) % n]]))
+        .map(|k| distance(&points[order[k]], &points[order[(k + 1) % n]]))
         .sum()
 }
 
@@ -78,7 +72,7 @@ pub fn closed_tour(points: &[Position], start: Position) -> Vec<usize> {
     let nearest_to = |p: Position, free: &[bool]| {
         (0..n)
             .filter(|&i| free[i])
-            .min_by(|&a, &b| tour_dist(p, points[a]).total_cmp(&tour_dist(p, points[b])))
+            .min_by(|&a, &b| distance(&p, &points[a]).total_cmp(&distance(&p, &points[b])))
     };
     let mut free = vec![true; n];
     let mut order = Vec::with_capacity(n);
@@ -89,7 +83,7 @@ pub fn closed_tour(points: &[Position], start: Position) -> Vec<usize> {
         at = points[i];
     }
     // 2-opt: replace edges (a, b) and (c, d) by (a, c) and (b, d) by reversing b..=c.
-    let d = |o: &[usize], i: usize, j: usize| tour_dist(points[o[i]], points[o[j]]);
+    let d = |o: &[usize], i: usize, j: usize| distance(&points[o[i]], &points[o[j]]);
     let mut improved = true;
     while improved {
         improved = false;
