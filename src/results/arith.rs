@@ -185,6 +185,17 @@ mod tests {
     }
 
     #[test]
+    fn the_relu_kernel_follows_the_kernels_this_process_records() {
+        // nn::relu takes its mask path exactly where the provenance records libtorch's
+        // portable kernels (its rule read from the environment, this one from /proc/cpuinfo).
+        if std::env::consts::ARCH != "x86_64" {
+            return;
+        }
+        let portable = arithmetic_now(1).aten_kernels.as_deref() == Some("default");
+        assert_eq!(mecbench_nn::nn::portable_kernels(), portable);
+    }
+
+    #[test]
     fn libtorch_version_from_a_wheel_or_an_archive() {
         let tmp = tempfile::tempdir().expect("tempdir");
         let lib = tmp.path().join("lib");

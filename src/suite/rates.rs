@@ -4,9 +4,11 @@
 //!
 //! The rates come from `cargo bench -p mecbench-learners --bench arith` on this 2-core machine
 //! (docs/design.md, "Arithmetic limit"): CPU time, UAV-MEC paper environment (N = 10 GDs,
-//! 25 observations), the learners' defaults at 64-64. The on-policy learners have two rates: an
-//! agent trained alone and one of a lockstep population of five
-//! ([`mecbench_sdk::Agent::train_lockstep`], the framework's groups at N_p = 10). Another
+//! 25 observations), the learners' defaults at 64-64, in each kernel mode (native, and the
+//! reproducible mode of `reproducible: true`). Each learner has two rates per mode: an agent
+//! trained alone and one of a lockstep population ([`mecbench_sdk::Agent::train_lockstep`]: of
+//! five for the on-policy learners, the framework's groups at N_p = 10; of three for the
+//! off-policy ones, the larger group of quick.yaml's N_p = 5 on two threads). Another
 //! width is estimated from the measured fraction `arith` of a step's time that is arithmetic at
 //! the core's GEMM rate: that part grows with the network's multiply-adds (25 w + w^2 + 3 w for
 //! hidden layers of width w), the rest (libtorch's calls, the simulator) stays.
@@ -21,44 +23,57 @@ pub struct Rate {
     /// Env steps per CPU second of one agent trained alone, one update per iteration
     /// (on-policy) or one update of batch 256 per env step (off-policy).
     pub alone: f64,
-    /// The same per agent of a lockstep population of five (the framework's path); equal to
-    /// `alone` where the learner has no lockstep path.
+    /// The same per agent of a lockstep population (the framework's path): of five on-policy
+    /// agents, of three off-policy ones.
     pub lockstep: f64,
     /// The fraction of a step's time that is arithmetic at this core's GEMM rate on the
     /// learner's shapes (its achieved GFLOP/s over that rate; docs/design.md).
     pub arith: f64,
+    /// `alone` in the reproducible mode (libtorch's portable kernels, MKL's COMPATIBLE branch).
+    pub repro_alone: f64,
+    /// `lockstep` in the reproducible mode.
+    pub repro_lockstep: f64,
 }
 
 /// The width [`RATES`] were measured at.
 pub const RATE_WIDTH: usize = 64;
 
-/// The measured rates (docs/design.md, "Arithmetic limit", 2026-12-21, on this machine while
-/// other work loaded both cores: CPU time, which the load inflates about twofold against the
-/// quieter day's criterion figures of docs/design.md).
+/// The measured rates (docs/design.md, "Arithmetic limit", "Estimates by kernel mode"): the
+/// median of three runs of the arith bench on this machine with nothing else running,
+/// 2026-12-22, CPU time, in each kernel mode; the lockstep rates per agent of a population of
+/// five (on-policy) or three (off-policy, the groups quick.yaml's N_p = 5 trains in).
 pub const RATES: &[Rate] = &[
     Rate {
         kind: "ppo",
-        alone: 7_228.0,
-        lockstep: 13_357.0,
+        alone: 7_314.0,
+        lockstep: 10_630.0,
         arith: 0.13,
+        repro_alone: 4_518.0,
+        repro_lockstep: 7_661.0,
     },
     Rate {
         kind: "tdl",
-        alone: 3_864.0,
-        lockstep: 4_602.0,
-        arith: 0.35,
+        alone: 3_413.0,
+        lockstep: 4_395.0,
+        arith: 0.34,
+        repro_alone: 1_960.0,
+        repro_lockstep: 2_456.0,
     },
     Rate {
         kind: "sac",
-        alone: 258.0,
-        lockstep: 258.0,
-        arith: 0.30,
+        alone: 317.0,
+        lockstep: 424.0,
+        arith: 0.35,
+        repro_alone: 171.0,
+        repro_lockstep: 197.0,
     },
     Rate {
         kind: "td3",
-        alone: 494.0,
-        lockstep: 494.0,
-        arith: 0.45,
+        alone: 519.0,
+        lockstep: 719.0,
+        arith: 0.38,
+        repro_alone: 290.0,
+        repro_lockstep: 271.0,
     },
 ];
 
@@ -80,12 +95,12 @@ pub struct TrainingCost {
 /// The training cost of a learner of kind `kind` (its tag) from the workload it states
 /// ([`Learner::workload`](mecbench_sdk::Learner::workload)), or `None` for a learner without a
 /// measured rate (a heuristic, a plugin of another crate) or that does not train.
-pub fn training_cost(kind: &str, w: &LearnerWorkload) -> Option<TrainingCost> {
+pub fn training_cost(kind: &str, w: &LearnerWorkload, reproducible: bool) -> Option<TrainingCost> {
     if w.steps_per_iter == 0 {
         return None;
     }
     let width = w.hidden.iter().copied().max().unwrap_or(64);
-    let (alone, lockstep) = rate_at(kind, width)?;
+    let (alone, lockstep) = rate_at(kind, width, reproducible)?;
     // Off-policy: updates per env step (SB3's gradient_steps / (train_freq x num_envs), -1 one
     // per step); the env steps themselves are a small part at one update a step.
     let updates = if w.gradient_steps > 0 {
@@ -105,12 +120,18 @@ fn macs(w: f64) -> f64 {
     25.0 * w + w * w + 3.0 * w
 }
 
-/// The (alone, lockstep) rates of `kind` at hidden width `width`.
-fn rate_at(kind: &str, width: usize) -> Option<(f64, f64)> {
+/// The (alone, lockstep) rates of `kind` at hidden width `width`, in the reproducible mode or
+/// not.
+fn rate_at(kind: &str, width: usize, reproducible: bool) -> Option<(f64, f64)> {
     let r = RATES.iter().find(|r| r.kind == kind)?;
     let grow = macs(width as f64) / macs(RATE_WIDTH as f64);
     let slow = (1.0 - r.arith) + r.arith * grow;
-    Some((r.alone / slow, r.lockstep / slow))
+    let (alone, lockstep) = if reproducible {
+        (r.repro_alone, r.repro_lockstep)
+    } else {
+        (r.alone, r.lockstep)
+    };
+    Some((alone / slow, lockstep / slow))
 }
 
 #[cfg(test)]
@@ -135,22 +156,27 @@ mod tests {
 
     #[test]
     fn rates_read_the_stated_workload() {
-        let ppo = training_cost("ppo", &work(64, 2048, 0, 0)).unwrap();
+        let ppo = training_cost("ppo", &work(64, 2048, 0, 0), false).unwrap();
         assert_eq!(ppo.steps_per_iter, 2048.0);
         assert!((ppo.alone_s - 1.0 / RATES[0].alone).abs() < 1e-15);
         assert!((ppo.lockstep_s - 1.0 / RATES[0].lockstep).abs() < 1e-15);
-        let sac = |h: usize, g: i64, f: usize| training_cost("sac", &work(h, 1000, g, f)).unwrap();
+        // The reproducible mode's rates where the suite asks for that mode.
+        let repro = training_cost("ppo", &work(64, 2048, 0, 0), true).unwrap();
+        assert!((repro.alone_s - 1.0 / RATES[0].repro_alone).abs() < 1e-15);
+        assert!((repro.lockstep_s - 1.0 / RATES[0].repro_lockstep).abs() < 1e-15);
+        let sac =
+            |h: usize, g: i64, f: usize| training_cost("sac", &work(h, 1000, g, f), false).unwrap();
         // 256-256 by hand: (25 + 256 + 3) 256 / ((25 + 64 + 3) 64) = 72,704 / 5,888 = 12.35
-        // times the multiply-adds; with 30% of the time arithmetic, 0.7 + 0.3 x 12.35 = 4.40
+        // times the multiply-adds; with 35% of the time arithmetic, 0.65 + 0.35 x 12.35 = 4.97
         // times the time of a step.
         let s = RATES.iter().find(|r| r.kind == "sac").unwrap();
-        let slow = 0.7 + 0.3 * 72_704.0 / 5_888.0;
+        let slow = 0.65 + 0.35 * 72_704.0 / 5_888.0;
         assert!((sac(256, -1, 1).alone_s * s.alone / slow - 1.0).abs() < 1e-12);
-        assert!((slow - 4.404).abs() < 1e-3);
+        assert!((slow - 4.972).abs() < 1e-3);
         // Four updates every two steps: twice the cost per step.
         assert!((sac(64, 4, 2).alone_s * s.alone - 2.0).abs() < 1e-12);
         // A learner that does not train, or without a measured rate: no estimate.
-        assert!(training_cost("greedy", &LearnerWorkload::default()).is_none());
-        assert!(training_cost("other", &work(64, 2048, 0, 0)).is_none());
+        assert!(training_cost("greedy", &LearnerWorkload::default(), false).is_none());
+        assert!(training_cost("other", &work(64, 2048, 0, 0), true).is_none());
     }
 }

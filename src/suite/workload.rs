@@ -57,6 +57,9 @@ pub struct Workload {
     pub peak_bytes: f64,
     /// The index of the method with the largest memory per cell.
     pub largest_method: usize,
+    /// Whether the suite runs in the reproducible mode, whose measured rates the training
+    /// time is estimated from.
+    pub reproducible: bool,
 }
 
 /// Estimates the work of `suite` (its grid already expanded into methods).
@@ -74,6 +77,7 @@ pub fn estimate(suite: &Suite) -> Workload {
         cell_cpu_s: Vec::new(),
         peak_bytes: 0.0,
         largest_method: 0,
+        reproducible: suite.reproducible,
     };
     let mut cpu_s = 0.0;
     let mut largest_cell = 0.0f64;
@@ -142,7 +146,11 @@ fn cell_work(suite: &Suite, m: &crate::suite::MethodSpec, slots: f64, episodes: 
             framework: false,
         };
     }
-    let cost = training_cost(m.learner.typetag_name(), &m.learner.workload());
+    let cost = training_cost(
+        m.learner.typetag_name(),
+        &m.learner.workload(),
+        suite.reproducible,
+    );
     let steps_per_iter = cost.as_ref().map_or(0.0, |c| c.steps_per_iter);
     if m.weight.is_some() {
         // One policy: its iterations, evaluated before and after training.
@@ -374,11 +382,16 @@ impl fmt::Display for Workload {
         write!(
             f,
             "work: {:.3e} env steps of training and {:.3e} of evaluation, about {} on \
-             {MACHINE_CORES} cores (training from the learners' measured rates, docs/design.md \
+             {MACHINE_CORES} cores (training from the learners' measured rates{}, docs/design.md \
              \"Arithmetic limit\"), peak memory at most about {}",
             self.train_steps,
             self.eval_steps,
             duration(self.seconds),
+            if self.reproducible {
+                " in the reproducible mode"
+            } else {
+                ""
+            },
             bytes(self.peak_bytes)
         )?;
         if !self.unrated.is_empty() {
@@ -450,17 +463,20 @@ mod tests {
             .suite
     }
 
+    /// A framework suite at quick.yaml's budget, two seeds of one PPO method.
+    fn s_yaml() -> &'static str {
+        "name: t\nseeds: [1, 2]\nenv: {preset: paper}\nframework: {eval_episodes: 3, tasks: 5, \
+         warmup_iters: 4, generations: 6, iters_per_generation: 2}\nmethods:\n  - {name: P, \
+         learner: {kind: ppo}}\n"
+    }
+
     /// quick.yaml's budget (5 tasks x (4 + 6 x 2) iterations, 3 episodes of 300 slots): by
     /// hand, 5 x 16 x 2,048 = 163,840 training steps and 5 x 16 x 3 x 300 = 72,000 of
     /// evaluation per cell; the time is the training at the measured lockstep rate plus the
     /// evaluation steps at the simulator's and the actor's cost, over both cores.
     #[test]
     fn a_framework_cell_counts_every_iteration() {
-        let s = suite(
-            "name: t\nseeds: [1, 2]\nenv: {preset: paper}\nframework: {eval_episodes: 3, tasks: 5, \
-             warmup_iters: 4, generations: 6, iters_per_generation: 2}\nmethods:\n  - {name: P, \
-             learner: {kind: ppo}}\n",
-        );
+        let s = suite(s_yaml());
         let w = estimate(&s);
         assert_eq!(w.train_steps, 2.0 * 163_840.0);
         assert_eq!(w.eval_steps, 2.0 * 72_000.0);
@@ -471,6 +487,11 @@ mod tests {
         assert!((w.cell_cpu_s[0] / cell - 1.0).abs() < 1e-12);
         assert!((w.seconds / cell - 1.0).abs() < 1e-12, "{}", w.seconds);
         assert!(!w.to_string().contains("longer than a day"));
+        // The same suite in the reproducible mode trains at that mode's measured rate.
+        let r = estimate(&suite(&format!("reproducible: true\n{}", s_yaml())));
+        let cell = 163_840.0 / ppo.repro_lockstep + 72_000.0 * step;
+        assert!((r.cell_cpu_s[0] / cell - 1.0).abs() < 1e-12);
+        assert!(r.to_string().contains("in the reproducible mode"), "{r}");
     }
 
     /// A cell of two days needs no shards but cannot be brought under a day; ten cells of 0.3
@@ -488,6 +509,7 @@ mod tests {
             cell_cpu_s: vec![0.3 * DAY_S; 10],
             peak_bytes: 0.0,
             largest_method: 0,
+            reproducible: false,
         };
         assert_eq!(shard_seconds(&w, 0, 1), 1.5 * DAY_S);
         assert_eq!(shards_for_a_day(&w), Some(2));

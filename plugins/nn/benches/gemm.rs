@@ -123,13 +123,13 @@ fn main() {
         });
         let xg = x.set_requires_grad(true);
         let (_, ours) = rate(1.0, || {
-            let _ = mecbench_nn::nn::relu(&xg);
+            let _ = mecbench_nn::nn::relu_by_mask(&xg);
         });
         let (_, ours_ng) = rate(1.0, || {
-            let _ = tch::no_grad(|| mecbench_nn::nn::relu(&x));
+            let _ = tch::no_grad(|| mecbench_nn::nn::relu_by_mask(&x));
         });
         println!(
-            "relu of [{k}, 256, 64]: nn::relu forward {ours:.2} us (no gradient {ours_ng:.2} us)"
+            "relu of [{k}, 256, 64]: nn::relu_by_mask forward {ours:.2} us (no gradient {ours_ng:.2} us)"
         );
         println!(
             "relu of [{k}, 256, 64]: forward {fwd:.2} us ({:.2} ns a value), backward {bwd:.2} \

@@ -142,16 +142,51 @@ pub fn activate(x: &Tensor, act: Activation) -> Tensor {
     }
 }
 
-/// ReLU, max(x, 0), with the values and gradients of libtorch's `relu` but not its kernels on
-/// the CPU: there it is `x * mask`, the mask `x > 0` (1 or 0) computed here, so that the
-/// backward pass is one multiplication by the mask instead of `threshold_backward`. Measured
-/// (docs/design.md, "Arithmetic limit"): in the reproducible mode (`ATEN_CPU_CAPABILITY=default`)
-/// libtorch's relu costs 0.9 ns a value forward and 2 to 7 ns backward (its portable kernels
-/// are scalar), against 0.3 ns a value each way here. The result is the same number as `relu`
-/// gives (x times 1 is x, times 0 is a zero, -0 for a negative x, which adds and multiplies as
-/// +0 does), and so is the gradient; a tensor that needs no gradient gets max(x, 0) at once.
-/// Other devices and kinds, and a gradient-tracked `x` holding -inf, take libtorch's `relu`.
+/// ReLU, max(x, 0): libtorch's `relu` where its kernels are vectorised, and [`relu_by_mask`]
+/// (the same values and gradients, other kernels) where libtorch runs its portable, scalar ones
+/// ([`portable_kernels`]: the reproducible mode, `ATEN_CPU_CAPABILITY=default`, or an x86-64
+/// CPU without AVX2 and FMA). Measured (docs/design.md, "Arithmetic limit"): with the portable
+/// kernels libtorch's relu costs 0.9 ns a value forward and 2 to 7 ns backward, against 0.3 ns
+/// each way by the mask; with AVX2 it costs 0.1 ns each way, and the mask's copies in and out
+/// of Rust made a lockstep SAC population 1.28x slower than libtorch's relu.
 pub fn relu(x: &Tensor) -> Tensor {
+    if portable_kernels() {
+        relu_by_mask(x)
+    } else {
+        x.relu()
+    }
+}
+
+/// Whether libtorch's CPU kernels in this process are its portable, scalar builds: on x86-64
+/// when `ATEN_CPU_CAPABILITY` is `default` or the CPU lacks AVX2 or FMA (libtorch's rule; it
+/// reads the variable once, as this does). Other architectures' default builds are vectorised.
+pub fn portable_kernels() -> bool {
+    static PORTABLE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *PORTABLE.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let asked = std::env::var("ATEN_CPU_CAPABILITY")
+                .map(|v| v.trim() == "default")
+                .unwrap_or(false);
+            asked
+                || !(std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma"))
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    })
+}
+
+/// ReLU with the values and gradients of libtorch's `relu` but not its kernels on the CPU:
+/// `x * mask`, the mask `x > 0` (1 or 0) computed here, so that the backward pass is one
+/// multiplication by the mask (libtorch's `mul`, fast in every kernel set) instead of
+/// `threshold_backward`. The result is the same number as `relu` gives (x times 1 is x, times 0
+/// is a zero, -0 for a negative x, which adds and multiplies as +0 does), and so is the
+/// gradient; a tensor that needs no gradient gets max(x, 0) at once. Other devices and kinds,
+/// and a gradient-tracked `x` holding -inf, take libtorch's `relu`.
+pub fn relu_by_mask(x: &Tensor) -> Tensor {
     if x.device() != Device::Cpu || x.kind() != Kind::Float || x.numel() == 0 {
         return x.relu();
     }
@@ -438,7 +473,7 @@ mod tests {
     }
 
     /// The values of `t` with every zero as +0 (the sign of a zero is the one thing in which
-    /// [`relu`] may differ from libtorch's).
+    /// [`relu_by_mask`] may differ from libtorch's).
     fn bits(t: &Tensor) -> Vec<u32> {
         to_vec(t)
             .into_iter()
@@ -468,10 +503,10 @@ mod tests {
             x0.shallow_clone(),
             x0.transpose(1, 2).contiguous().transpose(1, 2),
         ] {
-            tch::no_grad(|| assert_eq!(bits(&relu(&x)), bits(&x.relu())));
+            tch::no_grad(|| assert_eq!(bits(&relu_by_mask(&x)), bits(&x.relu())));
             let run = |mine: bool| {
                 let xg = x.detach().copy().set_requires_grad(true);
-                let h = if mine { relu(&xg) } else { xg.relu() };
+                let h = if mine { relu_by_mask(&xg) } else { xg.relu() };
                 let y = h.bmm(&w);
                 let loss = (&y * &y).sum(Kind::Float);
                 loss.backward();
@@ -485,9 +520,9 @@ mod tests {
             assert!(zeros > ours.1.len() / 3, "{zeros} zeros");
         }
         let nan = Tensor::from_slice(&[f32::NAN, -1.0, 2.0]);
-        tch::no_grad(|| assert!(to_vec(&relu(&nan))[0].is_nan()));
+        tch::no_grad(|| assert!(to_vec(&relu_by_mask(&nan))[0].is_nan()));
         let inf = Tensor::from_slice(&[f32::NEG_INFINITY, 1.0]).set_requires_grad(true);
-        assert_eq!(to_vec(&relu(&inf)), vec![0.0, 1.0]);
+        assert_eq!(to_vec(&relu_by_mask(&inf)), vec![0.0, 1.0]);
     }
 
     #[test]
