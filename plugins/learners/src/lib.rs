@@ -20,6 +20,7 @@ mod tdl;
 
 // The on-policy machinery (PPO, TDL).
 mod advantage;
+mod fused;
 mod lockstep;
 mod normalise;
 mod onpolicy;

@@ -29,6 +29,10 @@ pub(crate) struct CpuMlp {
     /// (weight out x in row-major, bias, in, out) per layer.
     layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
     act: Activation,
+    /// The fused path's arithmetic (dot products in 8 lanes, [`mecbench_nn::cpu::tanh`]), where
+    /// the agent's update is the fused one ([`crate::fused::fused_update`]); otherwise one
+    /// running sum per output and libm's `tanhf`, the reproducible mode's bits.
+    fast: bool,
 }
 
 impl CpuMlp {
@@ -66,11 +70,15 @@ impl CpuMlp {
                 size[0] as usize,
             ));
         }
-        Ok(CpuMlp { layers, act })
+        let fast = crate::fused::fused_update(vs.device());
+        Ok(CpuMlp { layers, act, fast })
     }
 
     /// Forward of `rows` inputs (row-major) into `out` (rows x output).
     pub(crate) fn forward(&self, x: &[f32], rows: usize, out: &mut Vec<f32>) {
+        if self.fast {
+            return self.forward_fast(x, rows, out);
+        }
         let mut cur: Vec<f32> = x.to_vec();
         let last = self.layers.len() - 1;
         for (li, (w, b, inp, outp)) in self.layers.iter().enumerate() {
@@ -94,6 +102,34 @@ impl CpuMlp {
                 }
             }
             cur = next;
+        }
+        *out = cur;
+    }
+}
+
+impl CpuMlp {
+    /// [`CpuMlp::forward`] by the fused path's arithmetic.
+    fn forward_fast(&self, x: &[f32], rows: usize, out: &mut Vec<f32>) {
+        use mecbench_nn::cpu;
+        let mut cur: Vec<f32> = x.to_vec();
+        let mut next = Vec::new();
+        let last = self.layers.len() - 1;
+        for (li, (w, b, inp, outp)) in self.layers.iter().enumerate() {
+            next.clear();
+            next.resize(rows * outp, 0.0);
+            for r in 0..rows {
+                let xi = &cur[r * inp..(r + 1) * inp];
+                for o in 0..*outp {
+                    next[r * outp + o] = cpu::dot(&w[o * inp..(o + 1) * inp], xi) + b[o];
+                }
+            }
+            if li < last {
+                match self.act {
+                    Activation::Tanh => next.iter_mut().for_each(|v| *v = cpu::tanh(*v)),
+                    Activation::Relu => next.iter_mut().for_each(|v| *v = v.max(0.0)),
+                }
+            }
+            std::mem::swap(&mut cur, &mut next);
         }
         *out = cur;
     }

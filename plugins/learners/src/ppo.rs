@@ -7,12 +7,13 @@
 use crate::onpolicy::{Core, OnPolicy, OnPolicyAgent};
 use crate::policy::{ActorCritic, Dims};
 use crate::validate::{check_losses, hidden_layers, invalid};
-use crate::{advantage, lockstep, rollout};
+use crate::{advantage, fused, lockstep, rollout};
 use mecbench_nn::nn::{self as snn, Activation};
 use mecbench_nn::optim::{AdamConfig, FlatAdam};
 use mecbench_sdk::{
     validate, BuildContext, Learner, LearnerInstance, LearnerWorkload, PluginError, VecEnv,
 };
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use tch::{Kind, Tensor};
 
@@ -235,6 +236,114 @@ fn targets(
     (aw, returns)
 }
 
+impl Ppo {
+    /// [`OnPolicy::iterate`] by the fused update (`fused`) or by libtorch's.
+    fn iterate_by(
+        &self,
+        core: &mut Core,
+        opt: &mut FlatAdam,
+        envs: &mut VecEnv,
+        fused: bool,
+    ) -> Result<Vec<(String, f64)>, PluginError> {
+        let cfg = self;
+        let n = envs.len();
+        let m = core.dims.m;
+        let steps = (cfg.steps_per_iter / n).max(1);
+        let sigma = ppo_sigma(core);
+        let ro = core.collect(envs, steps, &sigma, cfg.gamma);
+        if fused {
+            return fused::ppo_update(&cfg.fused_step(ro.len()), core, opt, &ro, |c, v, lv| {
+                targets(cfg, c, &ro, v, lv)
+            });
+        }
+        let ev = core.evaluate(&ro);
+        let rows = ro.len();
+        let old_logp = tch::no_grad(|| log_density(&ev.actions, &ev.means, log_std(core)));
+
+        let (aw, returns) = targets(cfg, core, &ro, &ev.values, &ev.last_values);
+        let dev = core.device;
+        let aw_t =
+            Tensor::from_slice(&aw.iter().map(|&x| x as f32).collect::<Vec<_>>()).to_device(dev);
+        let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
+        let ret_t = mecbench_nn::nn::matrix(&ret32, rows, m, dev);
+
+        let mb_size = (rows / cfg.num_minibatches).max(1);
+        // Everything a minibatch needs in one matrix:
+        // [obs | actions | old log-density | weighted advantage | returns].
+        let (od, ad) = (core.dims.od, core.dims.ad);
+        let data = Tensor::cat(
+            &[
+                ev.obs.shallow_clone(),
+                ev.actions.shallow_clone(),
+                old_logp,
+                aw_t.unsqueeze(1),
+                ret_t,
+            ],
+            1,
+        );
+        // The critic's loss 0.5 * sum over objectives of the batch-mean squared error is
+        // m * 0.5 * (mean over all entries), one fused call; its weight folded in.
+        let vl_scale = m as f64 * 0.5;
+        let (mut pl_sum, mut vl_sum, mut count) = (0.0, 0.0, 0usize);
+        for _ in 0..cfg.epochs {
+            // One gather per epoch: the epoch's shuffle (cut into minibatches, the remainder
+            // dropped) laid out in order, so that each minibatch is a slice of it.
+            let order: Vec<i64> = rollout::minibatches(rows, mb_size, &mut core.rng)
+                .into_iter()
+                .flatten()
+                .collect();
+            let size = (order.len() as i64).min(mb_size as i64);
+            let shuffled = data.index_select(0, &Tensor::from_slice(&order).to_device(dev));
+            let [obs_e, act_e, logp_e, adv_e, ret_e] =
+                column_blocks(&shuffled, 1, [od, ad, 1, 1, m]);
+            for k in 0..order.len() as i64 / size {
+                let rows_k = |t: &Tensor| t.narrow(0, k * size, size);
+                let obs = rows_k(&obs_e);
+                let (mean, values) = core.ac.forward(&obs);
+                let log_std = log_std(core);
+                let ratio = (log_density(&rows_k(&act_e), &mean, log_std) - rows_k(&logp_e)).exp();
+                let pl = clipped_surrogate_loss(&ratio, &rows_k(&adv_e), cfg.clip_param);
+                let mse = values.mse_loss(&rows_k(&ret_e), tch::Reduction::Mean);
+                let mut loss = &pl + &mse * (vl_scale * cfg.value_loss_coef);
+                if cfg.entropy_coef > 0.0 {
+                    // Entropy of the diagonal Gaussian: sum(log sigma) + d/2 (1 + ln 2 pi).
+                    loss -= log_std.sum(Kind::Float) * cfg.entropy_coef;
+                }
+                opt.zero_grad();
+                loss.backward();
+                opt.clip_grad_norm(cfg.max_grad_norm);
+                opt.step();
+                pl_sum += pl.double_value(&[]);
+                vl_sum += mse.double_value(&[]) * vl_scale;
+                count += 1;
+            }
+        }
+        core.iteration += 1;
+        core.refresh_cpu()?;
+        let std_mean = {
+            let s = ppo_sigma(core);
+            s.iter().map(|&x| x as f64).sum::<f64>() / s.len() as f64
+        };
+        check_losses(vec![
+            ("policy".into(), pl_sum / count as f64),
+            ("value".into(), vl_sum / count as f64),
+            ("std".into(), std_mean),
+        ])
+    }
+
+    /// The hyperparameters of the fused update for a rollout of `rows` rows.
+    fn fused_step(&self, rows: usize) -> fused::PpoStep {
+        fused::PpoStep {
+            epochs: self.epochs,
+            mb_size: (rows / self.num_minibatches).max(1),
+            clip: self.clip_param,
+            value_coef: self.value_loss_coef,
+            entropy_coef: self.entropy_coef,
+            max_grad_norm: self.max_grad_norm,
+        }
+    }
+}
+
 /// Parameter combinations that cannot work.
 fn check(cfg: &Ppo) -> Result<(), PluginError> {
     if cfg.num_envs > cfg.steps_per_iter {
@@ -318,92 +427,16 @@ impl OnPolicy for Ppo {
         ppo_sigma(core)
     }
 
-    /// One iteration: a batch of `steps_per_iter` steps, then `epochs` passes of minibatches.
+    /// One iteration: a batch of `steps_per_iter` steps, then `epochs` passes of minibatches
+    /// (by the fused update where [`fused::fused_update`] says so).
     fn iterate(
         &mut self,
         core: &mut Core,
         opt: &mut FlatAdam,
         envs: &mut VecEnv,
     ) -> Result<Vec<(String, f64)>, PluginError> {
-        let cfg = &*self;
-        let n = envs.len();
-        let m = core.dims.m;
-        let steps = (cfg.steps_per_iter / n).max(1);
-        let sigma = ppo_sigma(core);
-        let ro = core.collect(envs, steps, &sigma, cfg.gamma);
-        let ev = core.evaluate(&ro);
-        let rows = ro.len();
-        let old_logp = tch::no_grad(|| log_density(&ev.actions, &ev.means, log_std(core)));
-
-        let (aw, returns) = targets(cfg, core, &ro, &ev.values, &ev.last_values);
-        let dev = core.device;
-        let aw_t =
-            Tensor::from_slice(&aw.iter().map(|&x| x as f32).collect::<Vec<_>>()).to_device(dev);
-        let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
-        let ret_t = mecbench_nn::nn::matrix(&ret32, rows, m, dev);
-
-        let mb_size = (rows / cfg.num_minibatches).max(1);
-        // Everything a minibatch needs in one matrix:
-        // [obs | actions | old log-density | weighted advantage | returns].
-        let (od, ad) = (core.dims.od, core.dims.ad);
-        let data = Tensor::cat(
-            &[
-                ev.obs.shallow_clone(),
-                ev.actions.shallow_clone(),
-                old_logp,
-                aw_t.unsqueeze(1),
-                ret_t,
-            ],
-            1,
-        );
-        // The critic's loss 0.5 * sum over objectives of the batch-mean squared error is
-        // m * 0.5 * (mean over all entries), one fused call; its weight folded in.
-        let vl_scale = m as f64 * 0.5;
-        let (mut pl_sum, mut vl_sum, mut count) = (0.0, 0.0, 0usize);
-        for _ in 0..cfg.epochs {
-            // One gather per epoch: the epoch's shuffle (cut into minibatches, the remainder
-            // dropped) laid out in order, so that each minibatch is a slice of it.
-            let order: Vec<i64> = rollout::minibatches(rows, mb_size, &mut core.rng)
-                .into_iter()
-                .flatten()
-                .collect();
-            let size = (order.len() as i64).min(mb_size as i64);
-            let shuffled = data.index_select(0, &Tensor::from_slice(&order).to_device(dev));
-            let [obs_e, act_e, logp_e, adv_e, ret_e] =
-                column_blocks(&shuffled, 1, [od, ad, 1, 1, m]);
-            for k in 0..order.len() as i64 / size {
-                let rows_k = |t: &Tensor| t.narrow(0, k * size, size);
-                let obs = rows_k(&obs_e);
-                let (mean, values) = core.ac.forward(&obs);
-                let log_std = log_std(core);
-                let ratio = (log_density(&rows_k(&act_e), &mean, log_std) - rows_k(&logp_e)).exp();
-                let pl = clipped_surrogate_loss(&ratio, &rows_k(&adv_e), cfg.clip_param);
-                let mse = values.mse_loss(&rows_k(&ret_e), tch::Reduction::Mean);
-                let mut loss = &pl + &mse * (vl_scale * cfg.value_loss_coef);
-                if cfg.entropy_coef > 0.0 {
-                    // Entropy of the diagonal Gaussian: sum(log sigma) + d/2 (1 + ln 2 pi).
-                    loss -= log_std.sum(Kind::Float) * cfg.entropy_coef;
-                }
-                opt.zero_grad();
-                loss.backward();
-                opt.clip_grad_norm(cfg.max_grad_norm);
-                opt.step();
-                pl_sum += pl.double_value(&[]);
-                vl_sum += mse.double_value(&[]) * vl_scale;
-                count += 1;
-            }
-        }
-        core.iteration += 1;
-        core.refresh_cpu()?;
-        let std_mean = {
-            let s = ppo_sigma(core);
-            s.iter().map(|&x| x as f64).sum::<f64>() / s.len() as f64
-        };
-        check_losses(vec![
-            ("policy".into(), pl_sum / count as f64),
-            ("value".into(), vl_sum / count as f64),
-            ("std".into(), std_mean),
-        ])
+        let fused = fused::fused_update(core.device);
+        self.iterate_by(core, opt, envs, fused)
     }
 
     fn lockstep_with(&self, other: &Self) -> bool {
@@ -424,6 +457,20 @@ impl OnPolicy for Ppo {
         let steps = (cfg.steps_per_iter / n).max(1);
         let sigmas: Vec<Vec<f32>> = batch.iter().map(|a| ppo_sigma(&a.core)).collect();
         let ros = lockstep::collect_all(batch, envs, steps, &sigmas, cfg.gamma);
+        if fused::fused_update(batch[0].core.device) {
+            // Each agent's update is its own computation: the agents in parallel.
+            let hp = cfg.fused_step(ros[0].len());
+            return batch
+                .par_iter_mut()
+                .zip(ros.par_iter())
+                .map(|(a, ro)| {
+                    let a = &mut **a;
+                    fused::ppo_update(&hp, &mut a.core, &mut a.opt, ro, |c, v, lv| {
+                        targets(&cfg, c, ro, v, lv)
+                    })
+                })
+                .collect();
+        }
         let mut pop = lockstep::gather(batch)?;
         let ev = lockstep::evaluate(&pop, &ros);
         let rows = ros[0].len();
@@ -784,6 +831,47 @@ mod tests {
         let mut mixed: Vec<Box<dyn Agent>> = vec![Box::new(agent(&other, &f, &[1.0], 1))];
         let mut two: Vec<VecEnv> = (0..2).map(envs).collect();
         assert!(boxed[0].train_lockstep(&mut mixed, &mut two, 1).is_none());
+    }
+
+    /// The fused update and libtorch's compute the same loss and gradients: from the same
+    /// agent and rollout (same seed, same env), two iterations of `tiny` (16 minibatch steps
+    /// each) by each end with parameters equal to float tolerance, the same Adam step count
+    /// and losses that agree, while training moved the parameters far more than that.
+    #[test]
+    fn the_fused_update_agrees_with_libtorchs() {
+        tch::set_num_threads(1);
+        let f = pendulum();
+        let cfg = Ppo {
+            entropy_coef: 0.01,
+            ..tiny()
+        };
+        let run = |fused: bool| {
+            let mut a = agent(&cfg, &f, &[1.0], 9);
+            let mut envs = VecEnv::new(&f, 2, 31);
+            let mut losses = Vec::new();
+            for _ in 0..2 {
+                losses = cfg
+                    .iterate_by(&mut a.core, &mut a.opt, &mut envs, fused)
+                    .unwrap();
+            }
+            (a, losses)
+        };
+        let (by_torch, lt) = run(false);
+        let (by_rust, lr) = run(true);
+        let diff = crate::testutil::max_param_diff(&by_torch.core.vs, &by_rust.core.vs);
+        assert!(diff < 1e-6, "fused against libtorch: {diff}");
+        assert_eq!(by_torch.opt.steps(), by_rust.opt.steps());
+        assert_eq!(by_torch.core.iteration, by_rust.core.iteration);
+        for ((kt, vt), (kr, vr)) in lt.iter().zip(&lr) {
+            assert_eq!(kt, kr);
+            assert!(
+                (vt - vr).abs() <= 1e-4 * (1.0 + vt.abs()),
+                "{kt}: {vt} against {vr}"
+            );
+        }
+        let fresh = agent(&cfg, &f, &[1.0], 9);
+        let moved = crate::testutil::max_param_diff(&fresh.core.vs, &by_rust.core.vs);
+        assert!(moved > 1e-3, "training moved the parameters by {moved}");
     }
 
     #[test]

@@ -6,13 +6,15 @@
 //! sigma moves towards the batch's target variance (eqs. 31 and 30).
 
 use crate::onpolicy::{Core, OnPolicy, OnPolicyAgent};
+use crate::policy::Dims;
 use crate::validate::{check_losses, hidden_layers, invalid};
-use crate::{advantage, lockstep, rollout};
+use crate::{advantage, fused, lockstep, rollout};
 use mecbench_nn::nn::Activation;
 use mecbench_nn::optim::{AdamConfig, FlatAdam};
 use mecbench_sdk::{
     validate, BuildContext, Learner, LearnerInstance, LearnerWorkload, PluginError, VecEnv,
 };
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use tch::{Kind, Tensor};
@@ -332,43 +334,14 @@ fn sigma32(sigma: &[f64]) -> Vec<f32> {
     sigma.iter().map(|&s| s as f32).collect()
 }
 
-/// What `agent.json` keeps beyond the shared state.
-#[derive(Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct TdlExtra {
-    sigma: Vec<f64>,
-}
-
-impl OnPolicy for TdlState {
-    const KIND: &'static str = "tdl";
-
-    fn num_envs(&self) -> usize {
-        self.cfg.num_envs
-    }
-
-    fn build_core(&self, ctx: &BuildContext) -> Result<Core, PluginError> {
-        let cfg = &self.cfg;
-        if cfg.num_envs > cfg.steps_per_iter {
-            return Err(invalid("tdl", "num_envs", "exceeds steps_per_iter"));
-        }
-        Core::new("tdl", ctx, &cfg.hidden, cfg.activation, None)
-    }
-
-    fn optimiser(&self, core: &Core) -> Result<FlatAdam, PluginError> {
-        FlatAdam::new(&core.vs, AdamConfig::new(self.cfg.learning_rate))
-            .map_err(|e| PluginError::Training(format!("tdl: building Adam: {e}")))
-    }
-
-    fn sigma(&self, _core: &Core) -> Vec<f32> {
-        sigma32(&self.sigma)
-    }
-
-    /// One iteration of Algorithm 4.
-    fn iterate(
+impl TdlState {
+    /// [`OnPolicy::iterate`] by the fused update (`fused`) or by libtorch's.
+    fn iterate_by(
         &mut self,
         core: &mut Core,
         opt: &mut FlatAdam,
         envs: &mut VecEnv,
+        fused: bool,
     ) -> Result<Vec<(String, f64)>, PluginError> {
         let cfg = &self.cfg;
         let n = envs.len();
@@ -378,6 +351,9 @@ impl OnPolicy for TdlState {
         let sigma_old = self.sigma.clone();
         // Line 1: T transitions.
         let ro = core.collect(envs, steps, &sigma32(&self.sigma), cfg.gamma);
+        if fused {
+            return self.update_fused(core, opt, &ro, n);
+        }
         let ev = core.evaluate(&ro);
         let rows = ro.len();
         // Line 2: the (weighted) advantage; only its sign is used, so it is not standardised.
@@ -461,6 +437,144 @@ impl OnPolicy for TdlState {
         check_losses(losses)
     }
 
+    /// Lines 2-11 of Algorithm 4 on the rollout `ro` (of `n` env copies) by the fused update
+    /// (`crate::fused`): the same targets, regressions, sigma update and losses as the libtorch
+    /// update of [`OnPolicy::iterate`], to float tolerance.
+    fn update_fused(
+        &mut self,
+        core: &mut Core,
+        opt: &mut FlatAdam,
+        ro: &crate::rollout::Rollout,
+        n: usize,
+    ) -> Result<Vec<(String, f64)>, PluginError> {
+        let cfg = &self.cfg;
+        let Dims { od, ad, m } = core.dims;
+        let sigma_old = self.sigma.clone();
+        let rows = ro.len();
+        let mut f = fused::Fused::take(core, opt)?;
+        let ev = f.evaluate(ro);
+        let adv = advantage::gae(
+            &ro.rewards,
+            &ev.values,
+            &ro.dones,
+            &ev.last_values,
+            (n, m),
+            cfg.gamma,
+            cfg.gae_lambda,
+        );
+        let aw = advantage::weighted_advantages(&adv, &core.weight, &core.norm.ret_scale());
+        let returns =
+            advantage::discounted_returns(&ro.rewards, &ro.dones, &ev.last_values, n, m, cfg.gamma);
+        let mu_old = ev.means;
+        let mu_hat = target_means_with(
+            &mu_old,
+            &ro.noise,
+            &sigma_old,
+            &aw,
+            cfg.y2_max,
+            cfg.mean_target,
+        );
+        let var_hat = target_variances(&ro.actions, &mu_old, &sigma_old, &aw);
+        let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
+        let lr = linear_schedule(
+            cfg.learning_rate,
+            cfg.learning_rate_final,
+            core.iteration,
+            cfg.learning_rate_decay_iters,
+        );
+        opt.set_lr(lr);
+        let adam = opt.config();
+        let (mut pl_sum, mut pl_n, mut vl_sum, mut vl_n) = (0.0, 0usize, 0.0, 0usize);
+        let (mut obs, mut target, mut ret) = (Vec::new(), Vec::new(), Vec::new());
+        for epoch in 0..cfg.epochs {
+            let train_critic = epoch < cfg.value_epochs && cfg.value_loss_coef > 0.0;
+            for idx in rollout::minibatches(rows, cfg.minibatch_size, &mut core.rng) {
+                obs.clear();
+                target.clear();
+                ret.clear();
+                for &r in &idx {
+                    let r = r as usize;
+                    obs.extend_from_slice(&ro.obs[r * od..(r + 1) * od]);
+                    target.extend_from_slice(&mu_hat[r * ad..(r + 1) * ad]);
+                    ret.extend_from_slice(&ret32[r * m..(r + 1) * m]);
+                }
+                let (pl, vl) = f.regression_step(
+                    &obs,
+                    &target,
+                    train_critic.then_some(ret.as_slice()),
+                    idx.len(),
+                    cfg.value_loss_coef,
+                    lr,
+                    adam,
+                );
+                if train_critic {
+                    vl_sum += vl;
+                    vl_n += 1;
+                }
+                pl_sum += pl;
+                pl_n += 1;
+            }
+        }
+        f.put(core, opt)?;
+        let sigma_batch = batch_sigma(&var_hat, ad);
+        self.sigma = sigma_update(&sigma_batch, &sigma_old, cfg.phi);
+        let positive = aw.iter().filter(|&&a| a > 0.0).count() as f64 / rows.max(1) as f64;
+        let (drive, spread) = target_drive(&mu_old, &mu_hat, &ro.noise, &sigma_old, &aw);
+        let mut losses = vec![
+            ("policy".into(), pl_sum / pl_n.max(1) as f64),
+            ("value".into(), vl_sum / vl_n.max(1) as f64),
+            ("sigma".into(), self.sigma.iter().sum::<f64>() / ad as f64),
+            ("positive_adv".into(), positive),
+            ("lr".into(), lr),
+        ];
+        losses.extend((0..ad).map(|j| (format!("drive_{j}"), drive[j])));
+        losses.extend((0..ad).map(|j| (format!("spread_{j}"), spread[j])));
+        check_losses(losses)
+    }
+}
+
+/// What `agent.json` keeps beyond the shared state.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TdlExtra {
+    sigma: Vec<f64>,
+}
+
+impl OnPolicy for TdlState {
+    const KIND: &'static str = "tdl";
+
+    fn num_envs(&self) -> usize {
+        self.cfg.num_envs
+    }
+
+    fn build_core(&self, ctx: &BuildContext) -> Result<Core, PluginError> {
+        let cfg = &self.cfg;
+        if cfg.num_envs > cfg.steps_per_iter {
+            return Err(invalid("tdl", "num_envs", "exceeds steps_per_iter"));
+        }
+        Core::new("tdl", ctx, &cfg.hidden, cfg.activation, None)
+    }
+
+    fn optimiser(&self, core: &Core) -> Result<FlatAdam, PluginError> {
+        FlatAdam::new(&core.vs, AdamConfig::new(self.cfg.learning_rate))
+            .map_err(|e| PluginError::Training(format!("tdl: building Adam: {e}")))
+    }
+
+    fn sigma(&self, _core: &Core) -> Vec<f32> {
+        sigma32(&self.sigma)
+    }
+
+    /// One iteration of Algorithm 4.
+    fn iterate(
+        &mut self,
+        core: &mut Core,
+        opt: &mut FlatAdam,
+        envs: &mut VecEnv,
+    ) -> Result<Vec<(String, f64)>, PluginError> {
+        let fused = fused::fused_update(core.device);
+        self.iterate_by(core, opt, envs, fused)
+    }
+
     fn lockstep_with(&self, other: &Self) -> bool {
         self.cfg == other.cfg && self.sigma.len() == other.sigma.len()
     }
@@ -484,6 +598,17 @@ impl OnPolicy for TdlState {
         let sigma_old: Vec<Vec<f64>> = batch.iter().map(|a| a.algo.sigma.clone()).collect();
         let sigmas: Vec<Vec<f32>> = sigma_old.iter().map(|s| sigma32(s)).collect();
         let ros = lockstep::collect_all(batch, envs, steps, &sigmas, cfg.gamma);
+        if fused::fused_update(batch[0].core.device) {
+            // Each agent's update is its own computation: the agents in parallel.
+            return batch
+                .par_iter_mut()
+                .zip(ros.par_iter())
+                .map(|(a, ro)| {
+                    let a = &mut **a;
+                    a.algo.update_fused(&mut a.core, &mut a.opt, ro, n)
+                })
+                .collect();
+        }
         let mut pop = lockstep::gather(batch)?;
         let ev = lockstep::evaluate(&pop, &ros);
         let rows = ros[0].len();
@@ -811,6 +936,49 @@ mod tests {
         assert_eq!(rep.env_steps, 512);
         assert!(rep.losses.iter().all(|(_, v)| v.is_finite()));
         a
+    }
+
+    /// The fused update and libtorch's compute the same targets, regressions and sigma: from
+    /// the same agent and env, two iterations of `tiny` (with the critic trained in the first
+    /// of three epochs only) by each end with parameters and sigma equal to float tolerance,
+    /// and losses that agree, while training moved the parameters far more than that.
+    #[test]
+    fn the_fused_update_agrees_with_libtorchs() {
+        tch::set_num_threads(1);
+        let f = pendulum();
+        let cfg = Tdl {
+            epochs: 3,
+            value_epochs: 1,
+            ..tiny()
+        };
+        let run = |fused: bool| {
+            let mut a = agent(&cfg, &f, &[1.0], 9);
+            let mut envs = VecEnv::new(&f, 2, 31);
+            let mut losses = Vec::new();
+            for _ in 0..2 {
+                losses = a
+                    .algo
+                    .iterate_by(&mut a.core, &mut a.opt, &mut envs, fused)
+                    .unwrap();
+            }
+            (a, losses)
+        };
+        let (by_torch, lt) = run(false);
+        let (by_rust, lr) = run(true);
+        let diff = crate::testutil::max_param_diff(&by_torch.core.vs, &by_rust.core.vs);
+        assert!(diff < 1e-6, "fused against libtorch: {diff}");
+        assert!(close(&by_torch.algo.sigma, &by_rust.algo.sigma, 1e-6));
+        assert_eq!(by_torch.opt.steps(), by_rust.opt.steps());
+        for ((kt, vt), (kr, vr)) in lt.iter().zip(&lr) {
+            assert_eq!(kt, kr);
+            assert!(
+                (vt - vr).abs() <= 1e-4 * (1.0 + vt.abs()),
+                "{kt}: {vt} against {vr}"
+            );
+        }
+        let fresh = agent(&cfg, &f, &[1.0], 9);
+        let moved = crate::testutil::max_param_diff(&fresh.core.vs, &by_rust.core.vs);
+        assert!(moved > 1e-3, "training moved the parameters by {moved}");
     }
 
     #[test]

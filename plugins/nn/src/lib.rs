@@ -7,6 +7,7 @@
 
 #![warn(missing_docs)]
 
+pub mod cpu;
 pub mod nn;
 pub mod optim;
 

@@ -104,6 +104,14 @@ pub enum OptimError {
     /// A parameter does not require gradients.
     #[error("a parameter does not require gradients")]
     NoGradient,
+    /// A state of another length than the parameters.
+    #[error("a state of {got} values for {want} parameters")]
+    Length {
+        /// Values given.
+        got: usize,
+        /// Parameters.
+        want: usize,
+    },
     /// libtorch failed to give the parameters their gradients.
     #[error(transparent)]
     Torch(#[from] tch::TchError),
@@ -304,6 +312,49 @@ impl FlatAdam {
                 let _ = p.view([n, -1]).g_add_(&(s.view([n, -1]) * &scale));
             }
         });
+    }
+
+    /// The parameters and both moments as plain values, gradients zero (see
+    /// [`crate::cpu::AdamState`]), for steps computed outside libtorch.
+    pub fn export_state(&self) -> crate::cpu::AdamState {
+        let get = |t: &Tensor| crate::nn::to_vec(&t.detach());
+        let params = get(&self.params);
+        crate::cpu::AdamState {
+            grads: vec![0.0; params.len()],
+            params,
+            m: get(&self.exp_avg),
+            v: get(&self.exp_avg_sq),
+            steps: self.steps,
+        }
+    }
+
+    /// Sets the parameters, moments and step count from `state` (of [`FlatAdam::export_state`]
+    /// of this optimiser, or one built alike). Errors when its length differs.
+    pub fn import_state(&mut self, state: &crate::cpu::AdamState) -> Result<(), OptimError> {
+        let n = self.params.numel();
+        if [&state.params, &state.m, &state.v]
+            .iter()
+            .any(|v| v.len() != n)
+        {
+            return Err(OptimError::Length {
+                got: state.params.len(),
+                want: n,
+            });
+        }
+        let dev = self.params.device();
+        tch::no_grad(|| {
+            for (dst, src) in [
+                (&self.params, &state.params),
+                (&self.exp_avg, &state.m),
+                (&self.exp_avg_sq, &state.v),
+            ] {
+                let _ = dst
+                    .shallow_clone()
+                    .copy_(&Tensor::from_slice(src).to_device(dev));
+            }
+        });
+        self.steps = state.steps;
+        Ok(())
     }
 
     /// All parameters as one flat tensor (a view of the variables' storage), for updates that
