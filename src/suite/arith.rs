@@ -10,14 +10,17 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// The environment variables that steer libtorch's and MKL's choice of CPU kernels, in the
-/// order the records show them.
-pub const KERNEL_VARS: [&str; 6] = [
+/// order the records show them, and `MECBENCH_CPU_UPDATE` (`libtorch`: the on-policy learners'
+/// libtorch update instead of the fused one where the kernels are vectorised; README, "The
+/// fused update").
+pub const KERNEL_VARS: [&str; 7] = [
     "ATEN_CPU_CAPABILITY",
     "MKL_CBWR",
     "MKL_ENABLE_INSTRUCTIONS",
     "MKL_DEBUG_CPU_TYPE",
     "MKL_NUM_THREADS",
     "OMP_NUM_THREADS",
+    "MECBENCH_CPU_UPDATE",
 ];
 
 /// The values the reproducible mode pins before libtorch starts: libtorch's portable (non-SIMD

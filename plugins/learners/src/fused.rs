@@ -181,8 +181,9 @@ impl Fused {
 
     /// One regression step of TDL (its lines 5-9) on the `b` rows `obs`: the actor's mean onto
     /// `target` (mean squared error over all entries) and, when `returns` is given, the critic
-    /// onto them (m times the mean squared error, weighted by `value_coef`); Adam of step size
-    /// `lr`, no gradient clip. Returns the two losses (the value loss 0 without returns).
+    /// onto them (m times the mean squared error, weighted by `value_coef`); Adam as `cfg`
+    /// says (its step size included), no gradient clip. Returns the two losses (the value
+    /// loss 0 without returns).
     pub(crate) fn regression_step(
         &mut self,
         obs: &[f32],
@@ -190,7 +191,6 @@ impl Fused {
         returns: Option<&[f32]>,
         b: usize,
         value_coef: f64,
-        lr: f64,
         cfg: mecbench_nn::optim::AdamConfig,
     ) -> (f64, f64) {
         let Dims { ad, m, .. } = self.dims;
@@ -228,7 +228,7 @@ impl Fused {
                 .backward(&params, 1, obs, b, &dy, &mut self.st.grads);
         }
         self.st.params = params;
-        self.st.step(lr, cfg.beta1, cfg.beta2, cfg.eps);
+        self.st.step(cfg.lr, cfg.beta1, cfg.beta2, cfg.eps);
         (f64::from(pl), f64::from(vl))
     }
 }

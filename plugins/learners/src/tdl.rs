@@ -504,7 +504,6 @@ impl TdlState {
                     train_critic.then_some(ret.as_slice()),
                     idx.len(),
                     cfg.value_loss_coef,
-                    lr,
                     adam,
                 );
                 if train_critic {

@@ -55,6 +55,47 @@ fn main() {
         });
         println!("{label:<40} {k:>4} {b:>5} {i:>4} {o:>4} {us:>10.2} {g:>9.1}");
     }
+    // The fused update's products (`mecbench_nn::cpu::gemm`: nalgebra, then `matrixmultiply`),
+    // the same shapes, k products one after the other, and the fused path's tanh.
+    println!("fused update (mecbench_nn::cpu), the same shapes:");
+    for &(label, k, b, i, o) in shapes {
+        if o <= 8 || b > 2048 {
+            continue;
+        }
+        let (k, b, i, o) = (k as usize, b as usize, i as usize, o as usize);
+        let x: Vec<f32> = (0..k * b * i).map(|v| (v as f32 * 0.37).sin()).collect();
+        let w: Vec<f32> = (0..k * i * o).map(|v| (v as f32 * 0.11).cos()).collect();
+        let mut y = vec![0f32; k * b * o];
+        let flops = 2.0 * (k * b * i * o) as f64;
+        let (g, us) = rate(flops, || {
+            for j in 0..k {
+                mecbench_nn::cpu::gemm(
+                    b,
+                    i,
+                    o,
+                    &x[j * b * i..],
+                    false,
+                    &w[j * i * o..],
+                    false,
+                    0.0,
+                    &mut y[j * b * o..],
+                );
+            }
+        });
+        println!("{label:<40} {k:>4} {b:>5} {i:>4} {o:>4} {us:>10.2} {g:>9.1}");
+    }
+    {
+        let mut v: Vec<f32> = (0..10 * 64 * 64)
+            .map(|i| (i as f32 * 0.01).sin() * 3.0)
+            .collect();
+        let (_, us) = rate(1.0, || {
+            v.iter_mut().for_each(|x| *x = mecbench_nn::cpu::tanh(*x));
+        });
+        println!(
+            "fused tanh of [10, 64, 64]: {us:.2} us ({:.2} ns a value)",
+            us * 1e3 / (10 * 64 * 64) as f64
+        );
+    }
     // The narrow output layer (64 -> 3) three other ways: the transposed product W^T x^T
     // (m = 3, n = B), an unbatched `addmm` of one member, and an `einsum`-free broadcast
     // multiply-and-sum; and the tanh of a hidden layer's output, which the profile finds as

@@ -437,7 +437,7 @@ mod tests {
         tch::no_grad(|| {
             for (name, t) in vs.variables() {
                 if name.ends_with("bias") {
-                    let _ = t.shallow_clone().copy_(
+                    t.shallow_clone().copy_(
                         &(crate::nn::normal_tensor(&mut rng, 1, t.numel(), tch::Device::Cpu)
                             .view(t.size().as_slice())
                             * 0.3),
@@ -511,8 +511,7 @@ mod tests {
                 state.grads.copy_from_slice(&grads);
                 state.clip_grad_norm(0.5);
                 state.step(1e-2, 0.9, 0.999, 1e-8);
-                let _ = opt
-                    .grads()
+                opt.grads()
                     .shallow_clone()
                     .copy_(&Tensor::from_slice(&grads));
             }

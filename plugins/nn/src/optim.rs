@@ -348,8 +348,7 @@ impl FlatAdam {
                 (&self.exp_avg, &state.m),
                 (&self.exp_avg_sq, &state.v),
             ] {
-                let _ = dst
-                    .shallow_clone()
+                dst.shallow_clone()
                     .copy_(&Tensor::from_slice(src).to_device(dev));
             }
         });
