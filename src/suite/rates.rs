@@ -41,20 +41,23 @@ pub const RATE_WIDTH: usize = 64;
 /// The measured rates (docs/design.md, "Arithmetic limit", "Estimates by kernel mode"): the
 /// median of three runs of the arith bench on this machine with nothing else running,
 /// 2026-12-22, CPU time, in each kernel mode; the lockstep rates per agent of a population of
-/// five (on-policy) or three (off-policy, the groups quick.yaml's N_p = 5 trains in).
+/// five (on-policy) or three (off-policy, the groups quick.yaml's N_p = 5 trains in). PPO's and
+/// TDL's native rates are the fused update's ("The fused update"): 2026-12-22's libtorch rates
+/// times the ratio fused / libtorch of medians of three measured alternated on 2026-12-23
+/// (alone 5.18x and 2.63x, in lockstep 2.69x and 2.59x); `arith` stays the libtorch update's.
 pub const RATES: &[Rate] = &[
     Rate {
         kind: "ppo",
-        alone: 7_314.0,
-        lockstep: 10_630.0,
+        alone: 37_900.0,
+        lockstep: 28_600.0,
         arith: 0.13,
         repro_alone: 4_518.0,
         repro_lockstep: 7_661.0,
     },
     Rate {
         kind: "tdl",
-        alone: 3_413.0,
-        lockstep: 4_395.0,
+        alone: 8_980.0,
+        lockstep: 11_380.0,
         arith: 0.34,
         repro_alone: 1_960.0,
         repro_lockstep: 2_456.0,
