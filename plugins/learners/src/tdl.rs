@@ -334,6 +334,63 @@ fn sigma32(sigma: &[f64]) -> Vec<f32> {
     sigma.iter().map(|&s| s as f32).collect()
 }
 
+/// Lines 2-4 of Algorithm 4 for one rollout: the weighted advantages, the returns and the
+/// target means and variances, from the critic's `values` and `last_values` and the actor's
+/// means `mu_old` (rows x ad) of the networks that collected it.
+struct TdlTargets {
+    aw: Vec<f64>,
+    returns: Vec<f64>,
+    mu_old: Vec<f32>,
+    mu_hat: Vec<f32>,
+    var_hat: Vec<f64>,
+}
+
+/// [`TdlTargets`] of the rollout `ro` (of `n` env copies), collected with exploration
+/// `sigma_old`.
+#[allow(clippy::too_many_arguments)]
+fn targets(
+    cfg: &Tdl,
+    core: &Core,
+    ro: &crate::rollout::Rollout,
+    n: usize,
+    sigma_old: &[f64],
+    values: &[f64],
+    last_values: &[f64],
+    mu_old: Vec<f32>,
+) -> TdlTargets {
+    let m = core.dims.m;
+    // Line 2: the (weighted) advantage; only its sign is used, so it is not standardised.
+    let adv = advantage::gae(
+        &ro.rewards,
+        values,
+        &ro.dones,
+        last_values,
+        (n, m),
+        cfg.gamma,
+        cfg.gae_lambda,
+    );
+    let aw = advantage::weighted_advantages(&adv, &core.weight, &core.norm.ret_scale());
+    let returns =
+        advantage::discounted_returns(&ro.rewards, &ro.dones, last_values, n, m, cfg.gamma);
+    // Lines 3-4: targets.
+    let mu_hat = target_means_with(
+        &mu_old,
+        &ro.noise,
+        sigma_old,
+        &aw,
+        cfg.y2_max,
+        cfg.mean_target,
+    );
+    let var_hat = target_variances(&ro.actions, &mu_old, sigma_old, &aw);
+    TdlTargets {
+        aw,
+        returns,
+        mu_old,
+        mu_hat,
+        var_hat,
+    }
+}
+
 impl TdlState {
     /// [`OnPolicy::iterate`] by the fused update (`fused`) or by libtorch's.
     fn iterate_by(
@@ -356,33 +413,23 @@ impl TdlState {
         }
         let ev = core.evaluate(&ro);
         let rows = ro.len();
-        // Line 2: the (weighted) advantage; only its sign is used, so it is not standardised.
-        let adv = advantage::gae(
-            &ro.rewards,
-            &ev.values,
-            &ro.dones,
-            &ev.last_values,
-            (n, m),
-            cfg.gamma,
-            cfg.gae_lambda,
-        );
-        let aw = advantage::weighted_advantages(&adv, &core.weight, &core.norm.ret_scale());
-        let returns =
-            advantage::discounted_returns(&ro.rewards, &ro.dones, &ev.last_values, n, m, cfg.gamma);
-        // Lines 3-4: targets.
         let mu_old = mecbench_nn::nn::to_vec(&ev.means);
-        let mu_hat = target_means_with(
-            &mu_old,
-            &ro.noise,
+        let t = targets(
+            cfg,
+            core,
+            &ro,
+            n,
             &sigma_old,
-            &aw,
-            cfg.y2_max,
-            cfg.mean_target,
+            &ev.values,
+            &ev.last_values,
+            mu_old,
         );
-        let var_hat = target_variances(&ro.actions, &mu_old, &sigma_old, &aw);
+        let TdlTargets {
+            mu_hat, returns, ..
+        } = &t;
 
         let dev = core.device;
-        let mu_hat_t = mecbench_nn::nn::matrix(&mu_hat, rows, ad, dev);
+        let mu_hat_t = mecbench_nn::nn::matrix(mu_hat, rows, ad, dev);
         let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
         let ret_t = mecbench_nn::nn::matrix(&ret32, rows, m, dev);
         let lr = linear_schedule(
@@ -418,23 +465,15 @@ impl TdlState {
                 pl_n += 1;
             }
         }
-        // Lines 10-11: sigma from the batch's target variance (eq. 31), damped by eq. 30.
-        let sigma_batch = batch_sigma(&var_hat, ad);
-        self.sigma = sigma_update(&sigma_batch, &sigma_old, cfg.phi);
         core.iteration += 1;
         core.refresh_cpu()?;
-        let positive = aw.iter().filter(|&&a| a > 0.0).count() as f64 / rows.max(1) as f64;
-        let (drive, spread) = target_drive(&mu_old, &mu_hat, &ro.noise, &sigma_old, &aw);
-        let mut losses = vec![
-            ("policy".into(), pl_sum / pl_n.max(1) as f64),
-            ("value".into(), vl_sum / vl_n.max(1) as f64),
-            ("sigma".into(), self.sigma.iter().sum::<f64>() / ad as f64),
-            ("positive_adv".into(), positive),
-            ("lr".into(), lr),
-        ];
-        losses.extend((0..ad).map(|j| (format!("drive_{j}"), drive[j])));
-        losses.extend((0..ad).map(|j| (format!("spread_{j}"), spread[j])));
-        check_losses(losses)
+        self.finish(
+            &t,
+            ro.noise.as_slice(),
+            &sigma_old,
+            (pl_sum, pl_n, vl_sum, vl_n),
+            lr,
+        )
     }
 
     /// Lines 2-11 of Algorithm 4 on the rollout `ro` (of `n` env copies) by the fused update
@@ -453,28 +492,19 @@ impl TdlState {
         let rows = ro.len();
         let mut f = fused::Fused::take(core, opt)?;
         let ev = f.evaluate(ro);
-        let adv = advantage::gae(
-            &ro.rewards,
-            &ev.values,
-            &ro.dones,
-            &ev.last_values,
-            (n, m),
-            cfg.gamma,
-            cfg.gae_lambda,
-        );
-        let aw = advantage::weighted_advantages(&adv, &core.weight, &core.norm.ret_scale());
-        let returns =
-            advantage::discounted_returns(&ro.rewards, &ro.dones, &ev.last_values, n, m, cfg.gamma);
-        let mu_old = ev.means;
-        let mu_hat = target_means_with(
-            &mu_old,
-            &ro.noise,
+        let t = targets(
+            cfg,
+            core,
+            ro,
+            n,
             &sigma_old,
-            &aw,
-            cfg.y2_max,
-            cfg.mean_target,
+            &ev.values,
+            &ev.last_values,
+            ev.means,
         );
-        let var_hat = target_variances(&ro.actions, &mu_old, &sigma_old, &aw);
+        let TdlTargets {
+            mu_hat, returns, ..
+        } = &t;
         let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
         let lr = linear_schedule(
             cfg.learning_rate,
@@ -515,10 +545,26 @@ impl TdlState {
             }
         }
         f.put(core, opt)?;
-        let sigma_batch = batch_sigma(&var_hat, ad);
-        self.sigma = sigma_update(&sigma_batch, &sigma_old, cfg.phi);
-        let positive = aw.iter().filter(|&&a| a > 0.0).count() as f64 / rows.max(1) as f64;
-        let (drive, spread) = target_drive(&mu_old, &mu_hat, &ro.noise, &sigma_old, &aw);
+        self.finish(&t, &ro.noise, &sigma_old, (pl_sum, pl_n, vl_sum, vl_n), lr)
+    }
+
+    /// Lines 10-11 of Algorithm 4 after the regressions (sigma from the batch's target
+    /// variance, eq. 31, damped by eq. 30) and the iteration's losses: the regressions' sums and
+    /// counts `(policy, n, value, n)`, the step size `lr`, the targets' statistics.
+    fn finish(
+        &mut self,
+        t: &TdlTargets,
+        noise: &[f32],
+        sigma_old: &[f64],
+        (pl_sum, pl_n, vl_sum, vl_n): (f64, usize, f64, usize),
+        lr: f64,
+    ) -> Result<Vec<(String, f64)>, PluginError> {
+        let ad = sigma_old.len();
+        let rows = t.aw.len();
+        let sigma_batch = batch_sigma(&t.var_hat, ad);
+        self.sigma = sigma_update(&sigma_batch, sigma_old, self.cfg.phi);
+        let positive = t.aw.iter().filter(|&&a| a > 0.0).count() as f64 / rows.max(1) as f64;
+        let (drive, spread) = target_drive(&t.mu_old, &t.mu_hat, noise, sigma_old, &t.aw);
         let mut losses = vec![
             ("policy".into(), pl_sum / pl_n.max(1) as f64),
             ("value".into(), vl_sum / vl_n.max(1) as f64),
