@@ -29,6 +29,7 @@ mod rollout;
 
 // The off-policy machinery (SAC, TD3).
 mod critic;
+mod fused_off;
 mod offpolicy;
 mod offpolicy_lockstep;
 mod replay;

@@ -3,7 +3,9 @@
 //! [`OffPolicy`] trait an algorithm implements, the one [`OffPolicyAgent`] that runs any of
 //! them as an [`Agent`], and the one training loop (random warm-up actions, one gradient update
 //! per environment step). The replay buffer is in [`crate::replay`], the twin vector critics in
-//! [`crate::critic`], save/load in [`crate::checkpoint`].
+//! [`crate::critic`], save/load in [`crate::checkpoint`]. On the CPU with libtorch's vectorised
+//! kernels the loop runs the algorithm's fused form ([`crate::fused_off`]), and a lockstep
+//! population trains its agents in parallel, each by that loop.
 //!
 //! Design notes:
 //! - Episode ends: a true terminal (the UAV-MEC's last slot, whose index is in the observation)
@@ -178,6 +180,12 @@ pub(crate) trait OffPolicy: Send + Sized + 'static {
     }
     /// Takes back what [`OffPolicy::extra`] saved.
     fn restore(&mut self, _extra: &serde_json::Value) {}
+    /// The algorithm taken out of libtorch for a fused `train` call ([`crate::fused_off`]).
+    type Fused: crate::fused_off::FusedOff;
+    /// Reads the networks and optimiser states into the fused form.
+    fn fuse(&self, core: &Core) -> Result<Self::Fused, PluginError>;
+    /// Writes the fused form's trained state back.
+    fn unfuse(&mut self, fused: &Self::Fused) -> Result<(), PluginError>;
     /// The networks of N agents trained in lockstep, stacked ([`crate::offpolicy_lockstep`]).
     type Pop;
     /// Whether the agent of `self` and `core` and that of `other` and `other_core` can train
@@ -311,6 +319,18 @@ impl<A: OffPolicy> Agent for OffPolicyAgent<A> {
             rest.push(a);
         }
         let mut batch: Vec<&mut Self> = std::iter::once(self).chain(rest).collect();
+        if crate::fused::fused_update(batch[0].core.device) {
+            // Each agent's fused training is its own computation: the population runs them
+            // on the thread pool, and each ends as it would alone.
+            use rayon::prelude::*;
+            return Some(
+                batch
+                    .par_iter_mut()
+                    .zip(envs.par_iter_mut())
+                    .map(|(a, e)| train_by(a, e, iterations, true))
+                    .collect(),
+            );
+        }
         Some(crate::offpolicy_lockstep::train(
             &mut batch, envs, iterations,
         ))
@@ -327,6 +347,38 @@ pub(crate) fn train<A: OffPolicy>(
     envs: &mut VecEnv,
     iterations: usize,
 ) -> Result<TrainReport, PluginError> {
+    let fused = crate::fused::fused_update(agent.core.device);
+    train_by(agent, envs, iterations, fused)
+}
+
+/// [`train`] by the fused path ([`crate::fused_off`]) or by libtorch's: the networks are taken
+/// out of libtorch for the call and written back at its end, also when it fails.
+pub(crate) fn train_by<A: OffPolicy>(
+    agent: &mut OffPolicyAgent<A>,
+    envs: &mut VecEnv,
+    iterations: usize,
+    fused: bool,
+) -> Result<TrainReport, PluginError> {
+    let mut f = if fused {
+        Some(agent.algo.fuse(&agent.core)?)
+    } else {
+        None
+    };
+    let out = train_loop(agent, envs, iterations, f.as_mut());
+    if let Some(f) = &f {
+        agent.algo.unfuse(f)?;
+    }
+    out
+}
+
+fn train_loop<A: OffPolicy>(
+    agent: &mut OffPolicyAgent<A>,
+    envs: &mut VecEnv,
+    iterations: usize,
+    mut fused: Option<&mut A::Fused>,
+) -> Result<TrainReport, PluginError> {
+    use crate::fused_off::FusedOff;
+    let mut raw = crate::replay::RawBatch::default();
     let n = envs.len();
     let (od, ad, m) = (envs.obs_dim(), envs.act_dim(), envs.num_objectives());
     {
@@ -357,6 +409,8 @@ pub(crate) fn train<A: OffPolicy>(
             let warm = agent.core.steps < agent.core.s.learning_starts as u64;
             if warm {
                 agent.core.random_actions(&mut actions);
+            } else if let Some(f) = fused.as_deref_mut() {
+                f.explore(&mut agent.core, &obs, n, &mut actions);
             } else {
                 let x = mecbench_nn::nn::matrix(&obs, n, od, agent.core.device);
                 let a = tch::no_grad(|| agent.algo.explore(&mut agent.core, &x));
@@ -402,10 +456,16 @@ pub(crate) fn train<A: OffPolicy>(
             };
             for _ in 0..updates {
                 let c = &mut agent.core;
-                let batch = c.buffer.sample(&mut c.rng, c.s.batch_size, c.device);
                 c.updates += 1;
                 let updates = c.updates;
-                let losses = agent.algo.update(&mut agent.core, &batch);
+                let losses = if let Some(f) = fused.as_deref_mut() {
+                    let idx = c.buffer.sample_indices(&mut c.rng, c.s.batch_size);
+                    c.buffer.gather_raw(&idx, &mut raw);
+                    f.update(&mut agent.core, &raw)
+                } else {
+                    let batch = c.buffer.sample(&mut c.rng, c.s.batch_size, c.device);
+                    agent.algo.update(&mut agent.core, &batch)
+                };
                 for (name, v) in &losses {
                     if !v.is_finite() {
                         return Err(PluginError::Training(format!(
@@ -478,7 +538,17 @@ mod tests {
         let mut ret = 0.0;
         let mut losses = Vec::new();
         for _ in 0..2 {
-            let rep = a.train(&mut envs, 1).unwrap();
+            // By libtorch's update, whose numbers these are (the fused one agrees to float
+            // tolerance: `fused_off`'s tests).
+            let any = a.as_any_mut().unwrap();
+            let rep = if any.is::<crate::sac::SacAgent>() {
+                let s = any.downcast_mut::<crate::sac::SacAgent>().unwrap();
+                super::train_by(s, &mut envs, 1, false)
+            } else {
+                let t = any.downcast_mut::<crate::td3::Td3Agent>().unwrap();
+                super::train_by(t, &mut envs, 1, false)
+            }
+            .unwrap();
             ret += rep.episode_returns.iter().flatten().sum::<f64>();
             losses = rep.losses.iter().map(|l| l.1).collect();
         }

@@ -101,29 +101,58 @@ impl ReplayBuffer {
     /// The transitions at `idx` as a minibatch.
     pub fn gather(&self, idx: &[usize], device: Device) -> Batch {
         let (od, ad, m) = (self.obs_dim, self.act_dim, self.m);
-        let n = idx.len();
-        let mut obs = Vec::with_capacity(n * od);
-        let mut act = Vec::with_capacity(n * ad);
-        let mut rew = Vec::with_capacity(n * m);
-        let mut next_obs = Vec::with_capacity(n * od);
-        let mut done = Vec::with_capacity(n);
-        for &i in idx {
-            obs.extend_from_slice(&self.obs[i * od..(i + 1) * od]);
-            act.extend_from_slice(&self.act[i * ad..(i + 1) * ad]);
-            rew.extend_from_slice(&self.rew[i * m..(i + 1) * m]);
-            next_obs.extend_from_slice(&self.next_obs[i * od..(i + 1) * od]);
-            done.push(self.done[i]);
-        }
+        let mut r = RawBatch::default();
+        self.gather_raw(idx, &mut r);
         use mecbench_nn::nn::matrix;
         Batch {
-            obs: matrix(&obs, n, od, device),
-            act: matrix(&act, n, ad, device),
-            rew: matrix(&rew, n, m, device),
-            next_obs: matrix(&next_obs, n, od, device),
-            done: matrix(&done, n, 1, device),
-            len: n,
+            obs: matrix(&r.obs, r.len, od, device),
+            act: matrix(&r.act, r.len, ad, device),
+            rew: matrix(&r.rew, r.len, m, device),
+            next_obs: matrix(&r.next_obs, r.len, od, device),
+            done: matrix(&r.done, r.len, 1, device),
+            len: r.len,
         }
     }
+
+    /// The transitions at `idx` into `out`'s buffers (reused).
+    pub fn gather_raw(&self, idx: &[usize], out: &mut RawBatch) {
+        let (od, ad, m) = (self.obs_dim, self.act_dim, self.m);
+        for v in [
+            &mut out.obs,
+            &mut out.act,
+            &mut out.rew,
+            &mut out.next_obs,
+            &mut out.done,
+        ] {
+            v.clear();
+        }
+        for &i in idx {
+            out.obs.extend_from_slice(&self.obs[i * od..(i + 1) * od]);
+            out.act.extend_from_slice(&self.act[i * ad..(i + 1) * ad]);
+            out.rew.extend_from_slice(&self.rew[i * m..(i + 1) * m]);
+            out.next_obs
+                .extend_from_slice(&self.next_obs[i * od..(i + 1) * od]);
+            out.done.push(self.done[i]);
+        }
+        out.len = idx.len();
+    }
+}
+
+/// A sampled minibatch as plain row-major buffers (the fused update's [`Batch`]).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct RawBatch {
+    /// `B x obs_dim`.
+    pub obs: Vec<f32>,
+    /// `B x act_dim`.
+    pub act: Vec<f32>,
+    /// `B x m`.
+    pub rew: Vec<f32>,
+    /// `B x obs_dim`.
+    pub next_obs: Vec<f32>,
+    /// `B`, 1.0 where the episode ended.
+    pub done: Vec<f32>,
+    /// B.
+    pub len: usize,
 }
 
 #[cfg(test)]

@@ -16,6 +16,7 @@
 //! - the soft target update theta' <- tau theta + (1 - tau) theta'.
 
 use crate::critic::{bellman_target, critic_loss, twin_min, weighted, TwinCritic};
+use crate::fused_off::{SacFused, SacParts};
 use crate::offpolicy::{Core, OffPolicy, OffPolicyAgent, Settings};
 use crate::offpolicy_lockstep::{self as lockstep, Layers, Stack};
 use crate::replay::Batch;
@@ -398,6 +399,30 @@ impl OffPolicy for SacNets {
         if let Some(te) = extra.get("target_entropy").and_then(|v| v.as_f64()) {
             self.target_entropy = te;
         }
+    }
+
+    type Fused = SacFused;
+
+    fn fuse(&self, core: &Core) -> Result<SacFused, PluginError> {
+        SacFused::take(
+            SacParts {
+                actor: (&self.actor_vs, &self.actor_opt),
+                critic: (&self.critic_vs, &self.critic_opt),
+                target: &self.target_flat,
+                alpha: &self.alpha_opt,
+                target_entropy: self.target_entropy,
+            },
+            core,
+        )
+    }
+
+    fn unfuse(&mut self, f: &SacFused) -> Result<(), PluginError> {
+        f.put(
+            &mut self.actor_opt,
+            &mut self.critic_opt,
+            &mut self.target_flat,
+            &mut self.alpha_opt,
+        )
     }
 
     type Pop = SacPop;

@@ -17,6 +17,7 @@
 //!   theta' <- tau theta + (1 - tau) theta' (line 13).
 
 use crate::critic::{bellman_target, critic_loss, twin_min, weighted, TwinCritic};
+use crate::fused_off::{Td3Fused, Td3Noise, Td3Parts};
 use crate::offpolicy::{Core, OffPolicy, OffPolicyAgent, Settings};
 use crate::offpolicy_lockstep::{self as lockstep, Layers, Stack};
 use crate::replay::Batch;
@@ -367,6 +368,37 @@ impl OffPolicy for Td3Nets {
         self.critic_opt.relink();
         self.target_flat.relink();
         self.actor_target_flat.relink();
+    }
+
+    type Fused = Td3Fused;
+
+    fn fuse(&self, core: &Core) -> Result<Td3Fused, PluginError> {
+        Td3Fused::take(
+            Td3Parts {
+                actor: (&self.actor_vs, &self.actor_opt),
+                actor_target: &self.actor_target_flat,
+                critic: (&self.critic_vs, &self.critic_opt),
+                target: &self.target_flat,
+                noise: Td3Noise {
+                    exploration: self.cfg.exploration_noise,
+                    target: self.cfg.target_policy_noise,
+                    clip: self.cfg.target_noise_clip,
+                    policy_delay: self.cfg.policy_delay,
+                },
+                last_actor_loss: self.last_actor_loss,
+            },
+            core,
+        )
+    }
+
+    fn unfuse(&mut self, f: &Td3Fused) -> Result<(), PluginError> {
+        self.last_actor_loss = f.last_actor_loss;
+        f.put(
+            &mut self.actor_opt,
+            &mut self.actor_target_flat,
+            &mut self.critic_opt,
+            &mut self.target_flat,
+        )
     }
 
     type Pop = Td3Pop;

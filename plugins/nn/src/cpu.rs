@@ -20,7 +20,8 @@ use nalgebra::{DMatrixView, DMatrixViewMut, Dyn};
 
 /// Row-major `C[m, n] = A B + beta C` where `A` is `[m, k]` (stored `[k, m]` when `at`) and
 /// `B` is `[k, n]` (stored `[n, k]` when `bt`): nalgebra's column-major `C^T = B^T A^T`, which
-/// calls `matrixmultiply` when every dimension exceeds 5. `beta == 0` never reads `C`.
+/// calls `matrixmultiply` when every dimension exceeds 5 (a plain loop otherwise). `beta == 0`
+/// never reads `C`.
 #[allow(clippy::too_many_arguments)]
 pub fn gemm(
     m: usize,
@@ -39,6 +40,27 @@ pub fn gemm(
     let c = &mut c[..m * n];
     if k == 0 {
         c.iter_mut().for_each(|x| *x *= beta);
+        return;
+    }
+    if m.min(k).min(n) <= 5 {
+        // nalgebra's own loops for small dimensions index past strided views (its debug
+        // checks abort): a plain loop here.
+        let av = |i: usize, kk: usize| if at { a[kk * m + i] } else { a[i * k + kk] };
+        let bv = |kk: usize, j: usize| if bt { b[j * k + kk] } else { b[kk * n + j] };
+        for i in 0..m {
+            let row = &mut c[i * n..(i + 1) * n];
+            if beta == 0.0 {
+                row.iter_mut().for_each(|x| *x = 0.0);
+            } else {
+                row.iter_mut().for_each(|x| *x *= beta);
+            }
+            for kk in 0..k {
+                let aik = av(i, kk);
+                for (j, x) in row.iter_mut().enumerate() {
+                    *x += aik * bv(kk, j);
+                }
+            }
+        }
         return;
     }
     let (brs, bcs) = if bt { (k, 1) } else { (1, n) };
@@ -211,6 +233,25 @@ impl CpuNet {
         dy: &[f32],
         grads: &mut [f32],
     ) {
+        self.backward_into(params, member, x, rows, dy, Some(grads), None);
+    }
+
+    /// [`CpuNet::backward`] where `grads`, when given, receives the parameters' gradient and
+    /// `dx`, when given, is set to the gradient of the inputs (rows x in of the first layer).
+    /// Without `grads` no parameter gradient is computed (a frozen network, e.g. the critic
+    /// in an actor's loss).
+    #[allow(clippy::too_many_arguments)]
+    pub fn backward_into(
+        &mut self,
+        params: &[f32],
+        member: usize,
+        x: &[f32],
+        rows: usize,
+        dy: &[f32],
+        mut grads: Option<&mut [f32]>,
+        dx: Option<&mut Vec<f32>>,
+    ) {
+        let want_dx = dx.is_some();
         let [cur, next] = &mut self.d;
         cur.clear();
         cur.extend_from_slice(&dy[..rows * self.layers.last().map_or(0, |l| l.out)]);
@@ -220,47 +261,26 @@ impl CpuNet {
             let input: &[f32] = if l == 0 { x } else { &self.outs[l - 1] };
             let gw = at.w + member * inp * out;
             let gb = at.b + member * out;
-            // The bias gradient: the column sums of the layer's output gradient.
-            {
-                let db = &mut grads[gb..gb + out];
-                for dr in cur.chunks_exact(out) {
-                    axpy(1.0, dr, db);
-                }
-            }
             let w = &params[gw..gw + inp * out];
-            if out <= NARROW {
-                // dW^T[j, :] = sum_r dy[r, j] x[r, :]
-                self.wt.clear();
-                self.wt.resize(out * inp, 0.0);
-                for r in 0..rows {
-                    let xr = &input[r * inp..(r + 1) * inp];
-                    for j in 0..out {
-                        let g = cur[r * out + j];
-                        if g != 0.0 {
-                            axpy(g, xr, &mut self.wt[j * inp..(j + 1) * inp]);
-                        }
+            if let Some(grads) = grads.as_deref_mut() {
+                // The bias gradient: the column sums of the layer's output gradient.
+                {
+                    let db = &mut grads[gb..gb + out];
+                    for dr in cur.chunks_exact(out) {
+                        axpy(1.0, dr, db);
                     }
                 }
-                let dw = &mut grads[gw..gw + inp * out];
-                for j in 0..out {
-                    for i in 0..inp {
-                        dw[i * out + j] += self.wt[j * inp + i];
-                    }
-                }
-            } else {
-                gemm(
-                    inp,
-                    rows,
-                    out,
+                Self::weight_grad(
+                    &mut self.wt,
                     input,
-                    true,
                     cur,
-                    false,
-                    1.0,
+                    rows,
+                    inp,
+                    out,
                     &mut grads[gw..gw + inp * out],
                 );
             }
-            if l == 0 {
+            if l == 0 && !want_dx {
                 break;
             }
             // The input gradient dx = dy W^T, then through the previous layer's activation.
@@ -280,6 +300,9 @@ impl CpuNet {
             } else {
                 gemm(rows, out, inp, cur, false, w, true, 0.0, next);
             }
+            if l == 0 {
+                break;
+            }
             let h = &self.outs[l - 1];
             match self.act {
                 Activation::Tanh => {
@@ -296,6 +319,44 @@ impl CpuNet {
                 }
             }
             std::mem::swap(cur, next);
+        }
+        if let Some(dx) = dx {
+            dx.clear();
+            dx.extend_from_slice(next);
+        }
+    }
+
+    /// Adds the weight gradient `x^T dy` of one layer (`x` rows x inp, `dy` rows x out) into
+    /// `dw` (inp x out).
+    fn weight_grad(
+        wt: &mut Vec<f32>,
+        input: &[f32],
+        cur: &[f32],
+        rows: usize,
+        inp: usize,
+        out: usize,
+        dw: &mut [f32],
+    ) {
+        if out <= NARROW {
+            // dW^T[j, :] = sum_r dy[r, j] x[r, :]
+            wt.clear();
+            wt.resize(out * inp, 0.0);
+            for r in 0..rows {
+                let xr = &input[r * inp..(r + 1) * inp];
+                for j in 0..out {
+                    let g = cur[r * out + j];
+                    if g != 0.0 {
+                        axpy(g, xr, &mut wt[j * inp..(j + 1) * inp]);
+                    }
+                }
+            }
+            for j in 0..out {
+                for i in 0..inp {
+                    dw[i * out + j] += wt[j * inp + i];
+                }
+            }
+        } else {
+            gemm(inp, rows, out, input, true, cur, false, 1.0, dw);
         }
     }
 }
@@ -396,7 +457,14 @@ mod tests {
 
     #[test]
     fn gemm_matches_the_triple_loop_in_every_layout() {
-        let (m, k, n) = (7, 9, 11);
+        // Wide shapes (matrixmultiply) and ones with a dimension of 5 or less (nalgebra's
+        // own loops there: the off-policy critics' input gradient, 5 inputs wide).
+        for (m, k, n) in [(7, 9, 11), (64, 16, 5), (3, 16, 12), (7, 4, 9), (2, 3, 1)] {
+            gemm_case(m, k, n);
+        }
+    }
+
+    fn gemm_case(m: usize, k: usize, n: usize) {
         let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
         let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
         let at: Vec<f32> = (0..k * m).map(|i| a[(i % m) * k + i / m]).collect();

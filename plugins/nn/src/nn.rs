@@ -353,7 +353,15 @@ pub fn gaussian_log_prob(actions: &Tensor, mean: &Tensor, log_std: &Tensor) -> T
 
 /// A standard normal matrix of `rows x cols` drawn from `rng` (Box-Muller), on `device`.
 pub fn normal_tensor(rng: &mut SimRng, rows: usize, cols: usize, device: Device) -> Tensor {
-    let n = rows * cols;
+    let v = normal_vec(rng, rows * cols);
+    Tensor::from_slice(&v)
+        .view([rows as i64, cols as i64])
+        .to_device(device)
+}
+
+/// `n` standard normal draws from `rng` (Box-Muller, both values of each pair used): the
+/// values of [`normal_tensor`] for `rows x cols = n`, in its order.
+pub fn normal_vec(rng: &mut SimRng, n: usize) -> Vec<f32> {
     let mut v = Vec::with_capacity(n);
     while v.len() < n {
         let u1: f64 = rng.random::<f64>().max(1e-300);
@@ -364,9 +372,7 @@ pub fn normal_tensor(rng: &mut SimRng, rows: usize, cols: usize, device: Device)
             v.push((r * (2.0 * std::f64::consts::PI * u2).sin()) as f32);
         }
     }
-    Tensor::from_slice(&v)
-        .view([rows as i64, cols as i64])
-        .to_device(device)
+    v
 }
 
 /// One standard normal draw from `rng`.

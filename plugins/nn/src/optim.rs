@@ -395,6 +395,28 @@ impl FlatStore {
     pub fn relink(&mut self) {
         alias(&self.vars, &self.buffer);
     }
+
+    /// All values, in name order (as [`FlatStore::params`]), as plain floats.
+    pub fn values(&self) -> Vec<f32> {
+        crate::nn::to_vec(&self.buffer.detach())
+    }
+
+    /// Sets all values from `v` (in the order of [`FlatStore::values`]); errors when its
+    /// length differs.
+    pub fn set_values(&mut self, v: &[f32]) -> Result<(), OptimError> {
+        let n = self.buffer.numel();
+        if v.len() != n {
+            return Err(OptimError::Length {
+                got: v.len(),
+                want: n,
+            });
+        }
+        let src = Tensor::from_slice(v).to_device(self.buffer.device());
+        tch::no_grad(|| {
+            self.buffer.shallow_clone().copy_(&src);
+        });
+        Ok(())
+    }
 }
 
 /// Soft update of flat parameters: target = (1 - tau) target + tau source, in one call.
