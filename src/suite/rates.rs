@@ -45,6 +45,11 @@ pub const RATE_WIDTH: usize = 64;
 /// TDL's native rates are the fused update's ("The fused update"): 2026-12-22's libtorch rates
 /// times the ratio fused / libtorch of medians of three measured alternated on 2026-12-23
 /// (alone 5.18x and 2.63x, in lockstep 2.69x and 2.59x); `arith` stays the libtorch update's.
+/// SAC's and TD3's native rates are their fused training's ("The fused off-policy training"),
+/// likewise (medians of three alternated on 2026-12-23: alone 2.01x and 3.14x, in a lockstep
+/// population of three 1.80x and 2.24x), and their `arith` is the fused path's fraction of the
+/// limit in that population (15.8 and 18.9 GFLOP/s of 29.6): it sets how their 256-wide cells
+/// scale.
 pub const RATES: &[Rate] = &[
     Rate {
         kind: "ppo",
@@ -64,17 +69,17 @@ pub const RATES: &[Rate] = &[
     },
     Rate {
         kind: "sac",
-        alone: 317.0,
-        lockstep: 424.0,
-        arith: 0.35,
+        alone: 638.0,
+        lockstep: 764.0,
+        arith: 0.53,
         repro_alone: 171.0,
         repro_lockstep: 197.0,
     },
     Rate {
         kind: "td3",
-        alone: 519.0,
-        lockstep: 719.0,
-        arith: 0.38,
+        alone: 1_630.0,
+        lockstep: 1_612.0,
+        arith: 0.64,
         repro_alone: 290.0,
         repro_lockstep: 271.0,
     },
@@ -170,12 +175,12 @@ mod tests {
         let sac =
             |h: usize, g: i64, f: usize| training_cost("sac", &work(h, 1000, g, f), false).unwrap();
         // 256-256 by hand: (25 + 256 + 3) 256 / ((25 + 64 + 3) 64) = 72,704 / 5,888 = 12.35
-        // times the multiply-adds; with 35% of the time arithmetic, 0.65 + 0.35 x 12.35 = 4.97
+        // times the multiply-adds; with 53% of the time arithmetic, 0.47 + 0.53 x 12.348 = 7.014
         // times the time of a step.
         let s = RATES.iter().find(|r| r.kind == "sac").unwrap();
-        let slow = 0.65 + 0.35 * 72_704.0 / 5_888.0;
+        let slow = 0.47 + 0.53 * 72_704.0 / 5_888.0;
         assert!((sac(256, -1, 1).alone_s * s.alone / slow - 1.0).abs() < 1e-12);
-        assert!((slow - 4.972).abs() < 1e-3);
+        assert!((slow - 7.014).abs() < 1e-3);
         // Four updates every two steps: twice the cost per step.
         assert!((sac(64, 4, 2).alone_s * s.alone - 2.0).abs() < 1e-12);
         // A learner that does not train, or without a measured rate: no estimate.

@@ -36,19 +36,11 @@ pub(crate) fn fused_update(device: Device) -> bool {
 /// The stacked actor-critic's layers in the flat order of the agent's [`FlatAdam`] (variables
 /// by name), and the offset of the log-std.
 fn layout(core: &Core) -> Result<(Vec<LayerAt>, Option<usize>), PluginError> {
-    let mut named: Vec<(String, usize)> = core
-        .vs
-        .variables()
+    let offsets: std::collections::HashMap<String, usize> = crate::fused_off::flat_order(&core.vs)
+        .0
         .into_iter()
-        .map(|(k, t)| (k, t.numel()))
+        .map(|(k, (off, _))| (k, off))
         .collect();
-    named.sort_by(|a, b| a.0.cmp(&b.0));
-    let mut offsets = std::collections::HashMap::new();
-    let mut off = 0usize;
-    for (name, n) in &named {
-        offsets.insert(name.clone(), off);
-        off += n;
-    }
     let missing = |k: &str| PluginError::Training(format!("fused update: no variable {k}"));
     let mut widths = vec![core.dims.od];
     widths.extend_from_slice(&core.hidden);

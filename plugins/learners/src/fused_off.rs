@@ -37,6 +37,27 @@ fn err(what: &str, e: impl std::fmt::Display) -> PluginError {
     PluginError::Training(format!("fused update: {what}: {e}"))
 }
 
+/// Each variable of `vs` by name: its offset in the flat buffer of a [`FlatAdam`] or
+/// [`FlatStore`] over `vs` (the variables in name order) and its shape; and the values in all.
+pub(crate) fn flat_order(
+    vs: &VarStore,
+) -> (std::collections::HashMap<String, (usize, Vec<i64>)>, usize) {
+    let mut named: Vec<(String, Vec<i64>)> = vs
+        .variables()
+        .into_iter()
+        .map(|(k, t)| (k, t.size()))
+        .collect();
+    named.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut at = std::collections::HashMap::new();
+    let mut total = 0usize;
+    for (name, shape) in named {
+        let n = shape.iter().product::<i64>() as usize;
+        at.insert(name, (total, shape));
+        total += n;
+    }
+    (at, total)
+}
+
 /// Where the layers of one network (one member or a stack of them) lie in a canonical buffer
 /// read by [`CpuNet`] (per layer: weights `[k, in, out]`, then biases `[k, out]`), and which
 /// value of the store's flat buffer (variables by name) each canonical value is.
@@ -53,18 +74,7 @@ impl Layout {
     /// network per prefix (`.weight` `[out, in]`, `.bias` `[out]`), each a member. The
     /// variables must be exactly these layers.
     pub fn of(vs: &VarStore, prefixes: &[&str]) -> Result<Layout, PluginError> {
-        let mut named: Vec<(String, Vec<i64>)> = vs
-            .variables()
-            .into_iter()
-            .map(|(k, t)| (k, t.size()))
-            .collect();
-        named.sort_by(|a, b| a.0.cmp(&b.0));
-        let mut at = std::collections::HashMap::new();
-        let mut total = 0usize;
-        for (name, shape) in &named {
-            at.insert(name.clone(), (total, shape.clone()));
-            total += shape.iter().product::<i64>() as usize;
-        }
+        let (at, total) = flat_order(vs);
         let get = |k: String| {
             at.get(&k)
                 .cloned()
