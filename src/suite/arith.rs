@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// The environment variables that steer libtorch's and MKL's choice of CPU kernels, in the
-/// order the records show them, and `MECBENCH_CPU_UPDATE` (`libtorch`: the on-policy learners'
+/// order the records show them, and `MECBENCH_CPU_UPDATE` (`libtorch`: every learner's
 /// libtorch update instead of the fused one where the kernels are vectorised; README, "The
 /// fused update").
 pub const KERNEL_VARS: [&str; 7] = [
