@@ -278,6 +278,58 @@ fn validate_and_env_on_the_shipped_suites() {
     assert!(o.status.success(), "{}", text(&o.stderr));
 }
 
+/// `bench validate --calibrate` trains the suite's rated learners on their reference workload
+/// and prints each one's speed here against the rates' machine: a positive, finite factor for
+/// PPO (the only learner of this suite), nothing for the greedy method. Without a flag it
+/// measures only a suite that the recorded rates put over 10 minutes.
+#[test]
+fn validate_calibrates_on_the_suites_learners() {
+    let yaml = "name: t\nseeds: [1]\nenv: {preset: paper}\nframework: {eval_episodes: 3, \
+                tasks: 5, warmup_iters: 4, generations: 6, iters_per_generation: 2}\nmethods:\n  \
+                - {name: P, learner: {kind: ppo}}\n  - {name: G, learner: {kind: greedy, \
+                trajectory: {kind: tour}}}\n";
+    let (_tmp, suite) = suite_in_tempdir(yaml);
+    let o = bench(&["validate", "--calibrate", suite.to_str().expect("utf8")]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let out = text(&o.stdout);
+    let tail = out
+        .split("times this host's speed measured now: ")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no measured speed: {out}"));
+    let (entry, _) = tail
+        .split_once(" of the rates' machine")
+        .expect("one entry");
+    let factor: f64 = entry
+        .strip_prefix("ppo ")
+        .and_then(|f| f.strip_suffix('x'))
+        .and_then(|f| f.parse().ok())
+        .unwrap_or_else(|| panic!("one factor, for ppo: {entry}"));
+    assert!(factor.is_finite() && factor > 0.0, "{factor}");
+    // Without the flag, a suite the recorded rates put under 10 minutes: those rates, and the
+    // hint.
+    let o = bench(&["validate", suite.to_str().expect("utf8")]);
+    assert!(text(&o.stdout).contains("`--calibrate` measures this host"));
+    // 2,000 generations: 5 x 4,004 x 2,048 = 41 M training steps, over 10 minutes at any
+    // recorded rate: measured by default, not with `--no-calibrate`.
+    let long = yaml.replace("generations: 6", "generations: 2000");
+    let (_tmp, suite) = suite_in_tempdir(&long);
+    let o = bench(&["validate", suite.to_str().expect("utf8")]);
+    assert!(
+        text(&o.stdout).contains("times this host's speed measured now: ppo "),
+        "{}",
+        text(&o.stdout)
+    );
+    let o = bench(&["validate", "--no-calibrate", suite.to_str().expect("utf8")]);
+    assert!(text(&o.stdout).contains("`--calibrate` measures this host"));
+    let o = bench(&[
+        "validate",
+        "--calibrate",
+        "--no-calibrate",
+        suite.to_str().expect("utf8"),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+}
+
 #[test]
 fn run_writes_results_and_is_deterministic() {
     let (tmp, suite) = suite_in_tempdir(TINY);

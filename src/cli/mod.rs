@@ -51,6 +51,15 @@ pub enum Command {
     Validate {
         /// The suite file.
         suite: PathBuf,
+        /// Measure this host first (5-15 s: each rated learner of the suite trains its
+        /// reference workload) and scale the training estimate by its speed against the
+        /// machine the rates were recorded on. The default does so when the recorded rates
+        /// put the suite over 10 minutes.
+        #[arg(long, conflicts_with = "no_calibrate")]
+        calibrate: bool,
+        /// Estimate from the recorded rates only, never measuring this host.
+        #[arg(long)]
+        no_calibrate: bool,
     },
     /// Print a suite's resolved environment and derived figures.
     Env {
@@ -205,7 +214,18 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
         Command::List { kind, tag } => list::cmd(kind.as_deref(), tag.as_deref()),
         Command::New(args) => new::cmd(&args),
-        Command::Validate { suite } => validate::cmd(&suite),
+        Command::Validate {
+            suite,
+            calibrate,
+            no_calibrate,
+        } => validate::cmd(
+            &suite,
+            match (calibrate, no_calibrate) {
+                (true, _) => validate::Calibrate::Always,
+                (_, true) => validate::Calibrate::Never,
+                _ => validate::Calibrate::Auto,
+            },
+        ),
         Command::Env { suite } => env::cmd(&suite),
         Command::Run(args) => run::cmd(args),
         Command::Compare(args) => compare::cmd(args),

@@ -6,6 +6,7 @@
 //! May import: nothing of the harness (only the plugin crates).
 
 pub mod arith;
+pub mod calibrate;
 pub mod envinfo;
 pub mod expand;
 pub mod limits;

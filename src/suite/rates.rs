@@ -14,6 +14,8 @@
 //! hidden layers of width w), the rest (libtorch's calls, the simulator) stays.
 
 use mecbench_sdk::LearnerWorkload;
+use std::collections::BTreeMap;
+use std::fmt;
 
 /// One learner's measured rate at 64-64.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -89,6 +91,33 @@ pub const RATES: &[Rate] = &[
 /// deterministic actor on the CPU (`CpuMlp`, a 64-64 forward is about 12 kFLOP).
 pub const EVAL_ACTOR_S: f64 = 3e-6;
 
+/// How fast this host trains each learner against the machine [`RATES`] were measured on:
+/// the factor multiplies every rate of that learner (`bench validate --calibrate` measures it,
+/// [`crate::suite::calibrate`]). A learner without a factor keeps its recorded rates.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct HostSpeed {
+    /// Rate here over the recorded rate, by learner kind.
+    pub factors: BTreeMap<String, f64>,
+}
+
+impl HostSpeed {
+    /// The factor of `kind` (1 when it was not measured).
+    pub fn factor(&self, kind: &str) -> f64 {
+        self.factors.get(kind).copied().unwrap_or(1.0)
+    }
+}
+
+impl fmt::Display for HostSpeed {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let parts: Vec<String> = self
+            .factors
+            .iter()
+            .map(|(k, v)| format!("{k} {v:.2}x"))
+            .collect();
+        write!(f, "{}", parts.join(", "))
+    }
+}
+
 /// A learner's training cost as its configuration states it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrainingCost {
@@ -102,13 +131,20 @@ pub struct TrainingCost {
 
 /// The training cost of a learner of kind `kind` (its tag) from the workload it states
 /// ([`Learner::workload`](mecbench_sdk::Learner::workload)), or `None` for a learner without a
-/// measured rate (a heuristic, a plugin of another crate) or that does not train.
-pub fn training_cost(kind: &str, w: &LearnerWorkload, reproducible: bool) -> Option<TrainingCost> {
+/// measured rate (a heuristic, a plugin of another crate) or that does not train. `speed`
+/// multiplies the recorded rates (this host's [`HostSpeed::factor`]; 1 for the rates' machine).
+pub fn training_cost(
+    kind: &str,
+    w: &LearnerWorkload,
+    reproducible: bool,
+    speed: f64,
+) -> Option<TrainingCost> {
     if w.steps_per_iter == 0 {
         return None;
     }
     let width = w.hidden.iter().copied().max().unwrap_or(64);
     let (alone, lockstep) = rate_at(kind, width, reproducible)?;
+    let (alone, lockstep) = (alone * speed, lockstep * speed);
     // Off-policy: updates per env step (SB3's gradient_steps / (train_freq x num_envs), -1 one
     // per step); the env steps themselves are a small part at one update a step.
     let updates = if w.gradient_steps > 0 {
@@ -164,16 +200,17 @@ mod tests {
 
     #[test]
     fn rates_read_the_stated_workload() {
-        let ppo = training_cost("ppo", &work(64, 2048, 0, 0), false).unwrap();
+        let ppo = training_cost("ppo", &work(64, 2048, 0, 0), false, 1.0).unwrap();
         assert_eq!(ppo.steps_per_iter, 2048.0);
         assert!((ppo.alone_s - 1.0 / RATES[0].alone).abs() < 1e-15);
         assert!((ppo.lockstep_s - 1.0 / RATES[0].lockstep).abs() < 1e-15);
         // The reproducible mode's rates where the suite asks for that mode.
-        let repro = training_cost("ppo", &work(64, 2048, 0, 0), true).unwrap();
+        let repro = training_cost("ppo", &work(64, 2048, 0, 0), true, 1.0).unwrap();
         assert!((repro.alone_s - 1.0 / RATES[0].repro_alone).abs() < 1e-15);
         assert!((repro.lockstep_s - 1.0 / RATES[0].repro_lockstep).abs() < 1e-15);
-        let sac =
-            |h: usize, g: i64, f: usize| training_cost("sac", &work(h, 1000, g, f), false).unwrap();
+        let sac = |h: usize, g: i64, f: usize| {
+            training_cost("sac", &work(h, 1000, g, f), false, 1.0).unwrap()
+        };
         // 256-256 by hand: (25 + 256 + 3) 256 / ((25 + 64 + 3) 64) = 72,704 / 5,888 = 12.35
         // times the multiply-adds; with 53% of the time arithmetic, 0.47 + 0.53 x 12.348 = 7.014
         // times the time of a step.
@@ -184,7 +221,18 @@ mod tests {
         // Four updates every two steps: twice the cost per step.
         assert!((sac(64, 4, 2).alone_s * s.alone - 2.0).abs() < 1e-12);
         // A learner that does not train, or without a measured rate: no estimate.
-        assert!(training_cost("greedy", &LearnerWorkload::default(), false).is_none());
-        assert!(training_cost("other", &work(64, 2048, 0, 0), true).is_none());
+        assert!(training_cost("greedy", &LearnerWorkload::default(), false, 1.0).is_none());
+        // A host that runs the reference workload at 0.45 of the rates' machine: every cost
+        // over 0.45, in both modes.
+        let slow = training_cost("ppo", &work(64, 2048, 0, 0), true, 0.45).unwrap();
+        assert!((slow.alone_s * RATES[0].repro_alone * 0.45 - 1.0).abs() < 1e-12);
+        assert!((slow.lockstep_s * RATES[0].repro_lockstep * 0.45 - 1.0).abs() < 1e-12);
+        let host = HostSpeed {
+            factors: [("ppo".to_string(), 0.45)].into_iter().collect(),
+        };
+        assert_eq!(host.factor("ppo"), 0.45);
+        assert_eq!(host.factor("sac"), 1.0);
+        assert_eq!(host.to_string(), "ppo 0.45x");
+        assert!(training_cost("other", &work(64, 2048, 0, 0), true, 1.0).is_none());
     }
 }

@@ -4,7 +4,7 @@
 //! runs.
 
 use crate::suite::limits::{MACHINE_CORES, MACHINE_MEMORY_BYTES};
-use crate::suite::rates::{training_cost, EVAL_ACTOR_S};
+use crate::suite::rates::{training_cost, HostSpeed, EVAL_ACTOR_S};
 use crate::suite::Suite;
 use mecbench_sdk::env::EnvKind;
 use mecbench_sdk::LearnerWorkload;
@@ -57,13 +57,44 @@ pub struct Workload {
     pub peak_bytes: f64,
     /// The index of the method with the largest memory per cell.
     pub largest_method: usize,
+    /// The name of the method whose cell takes longest (empty for a suite without methods).
+    pub slowest_method: String,
+    /// Each method's name and the estimated wall time of one of its cells (s), in the suite's
+    /// order.
+    pub method_seconds: Vec<(String, f64)>,
     /// Whether the suite runs in the reproducible mode, whose measured rates the training
     /// time is estimated from.
     pub reproducible: bool,
+    /// This host's measured speed the rates were scaled by (`bench validate --calibrate`), or
+    /// `None` for the rates as recorded.
+    pub host: Option<HostSpeed>,
 }
 
-/// Estimates the work of `suite` (its grid already expanded into methods).
+/// Estimates the work of `suite` (its grid already expanded into methods) from the rates as
+/// recorded on the machine they were measured on.
 pub fn estimate(suite: &Suite) -> Workload {
+    estimate_impl(suite, None)
+}
+
+/// Estimates the work of `suite` on a host of measured speed `host`
+/// ([`crate::suite::calibrate::measure`]): each learner's rates times its factor.
+pub fn estimate_on(suite: &Suite, host: &HostSpeed) -> Workload {
+    estimate_impl(suite, Some(host))
+}
+
+/// The learner kinds of `suite`'s methods, each once, in the methods' order.
+pub fn learner_kinds(suite: &Suite) -> Vec<&'static str> {
+    let mut kinds: Vec<&'static str> = Vec::new();
+    for m in &suite.methods {
+        let k = m.learner.typetag_name();
+        if !kinds.contains(&k) {
+            kinds.push(k);
+        }
+    }
+    kinds
+}
+
+fn estimate_impl(suite: &Suite, host: Option<&HostSpeed>) -> Workload {
     let seeds = suite.seeds.len() as f64;
     let episodes = suite.framework.eval_episodes as f64;
     let mut w = Workload {
@@ -77,7 +108,10 @@ pub fn estimate(suite: &Suite) -> Workload {
         cell_cpu_s: Vec::new(),
         peak_bytes: 0.0,
         largest_method: 0,
+        slowest_method: String::new(),
+        method_seconds: Vec::new(),
         reproducible: suite.reproducible,
+        host: host.cloned(),
     };
     let mut cpu_s = 0.0;
     let mut largest_cell = 0.0f64;
@@ -91,7 +125,8 @@ pub fn estimate(suite: &Suite) -> Workload {
             EnvKind::Pendulum => (PENDULUM_STEPS as f64, 0.0),
         };
         let step_s = STEP_S + STEP_PER_GD_S * gds + if learns { EVAL_ACTOR_S } else { 0.0 };
-        let cell = cell_work(suite, m, slots, episodes);
+        let speed = host.map_or(1.0, |h| h.factor(m.learner.typetag_name()));
+        let cell = cell_work(suite, m, slots, episodes, speed);
         if learns && cell.train_cpu_s.is_none() {
             w.unrated.push(m.name.clone());
         }
@@ -101,6 +136,10 @@ pub fn estimate(suite: &Suite) -> Workload {
         cpu_s += seeds * cell_cpu;
         // A framework cell trains its lockstep groups on both cores; a single policy on one.
         let threads = if cell.framework { MACHINE_CORES } else { 1 } as f64;
+        if w.cell_seconds.iter().all(|&c| c < cell_cpu / threads) {
+            w.slowest_method = m.name.clone();
+        }
+        w.method_seconds.push((m.name.clone(), cell_cpu / threads));
         w.cell_seconds
             .extend(std::iter::repeat_n(cell_cpu / threads, suite.seeds.len()));
         w.cell_cpu_s
@@ -134,8 +173,15 @@ struct CellWork {
     framework: bool,
 }
 
-/// The work of one cell of `m` (`slots` steps an episode, `episodes` per evaluation).
-fn cell_work(suite: &Suite, m: &crate::suite::MethodSpec, slots: f64, episodes: f64) -> CellWork {
+/// The work of one cell of `m` (`slots` steps an episode, `episodes` per evaluation), its
+/// learner's rates times `speed`.
+fn cell_work(
+    suite: &Suite,
+    m: &crate::suite::MethodSpec,
+    slots: f64,
+    episodes: f64,
+    speed: f64,
+) -> CellWork {
     let learns = m.learner.typetag_name() != "greedy";
     let evaluated = m.learner.evaluated_policies() as f64;
     if !learns {
@@ -150,6 +196,7 @@ fn cell_work(suite: &Suite, m: &crate::suite::MethodSpec, slots: f64, episodes: 
         m.learner.typetag_name(),
         &m.learner.workload(),
         suite.reproducible,
+        speed,
     );
     let steps_per_iter = cost.as_ref().map_or(0.0, |c| c.steps_per_iter);
     if m.weight.is_some() {
@@ -372,6 +419,8 @@ fn duration(s: f64) -> String {
         format!("{:.1} min", s / 60.0)
     } else if s < 86400.0 * 3.0 {
         format!("{:.1} h", s / 3600.0)
+    } else if s < 86400.0 * 100.0 {
+        format!("{:.1} days", s / 86400.0)
     } else {
         format!("{:.0} days", s / 86400.0)
     }
@@ -382,7 +431,7 @@ impl fmt::Display for Workload {
         write!(
             f,
             "work: {:.3e} env steps of training and {:.3e} of evaluation, about {} on \
-             {MACHINE_CORES} cores (training from the learners' measured rates{}, docs/design.md \
+             {MACHINE_CORES} cores (training from the learners' measured rates{}{}, docs/design.md \
              \"Arithmetic limit\"), peak memory at most about {}",
             self.train_steps,
             self.eval_steps,
@@ -392,8 +441,24 @@ impl fmt::Display for Workload {
             } else {
                 ""
             },
+            match &self.host {
+                Some(h) if !h.factors.is_empty() => {
+                    format!(" times this host's speed measured now: {h} of the rates' machine")
+                }
+                Some(_) => " (no learner to measure this host by)".to_string(),
+                None =>
+                    " as recorded on their machine; `--calibrate` measures this host".to_string(),
+            },
             bytes(self.peak_bytes)
         )?;
+        if self.learners {
+            let cells: Vec<String> = self
+                .method_seconds
+                .iter()
+                .map(|(name, s)| format!("{name} {}", duration(*s)))
+                .collect();
+            write!(f, "\na cell of each method: {}", cells.join(", "))?;
+        }
         if !self.unrated.is_empty() {
             write!(
                 f,
@@ -407,13 +472,15 @@ impl fmt::Display for Workload {
                 Some(n) => write!(
                     f,
                     "\nlonger than a day here: {n} shards (`--shard K/{n}`, `bench plan`) bring \
-                     each under one (the longest cell takes about {})",
+                     each under one (the longest cell, {}, takes about {})",
+                    self.slowest_method,
                     duration(longest)
                 )?,
                 None => write!(
                     f,
                     "\nlonger than a day here, and no number of shards brings it under one: its \
-                     longest cell alone takes about {} ({} shards, one cell each, take that)",
+                     longest cell alone ({}) takes about {} ({} shards, one cell each, take that)",
+                    self.slowest_method,
                     duration(longest),
                     self.cells
                 )?,
@@ -494,6 +561,42 @@ mod tests {
         assert!(r.to_string().contains("in the reproducible mode"), "{r}");
     }
 
+    /// On a host measured at 0.4 of the rates' machine for PPO the training takes 1 / 0.4 = 2.5
+    /// times as long and the evaluation the same; a factor for a learner the suite does not use
+    /// changes nothing.
+    #[test]
+    fn a_measured_host_scales_the_training_only() {
+        let s = suite(s_yaml());
+        let ppo = crate::suite::rates::RATES[0];
+        let step = STEP_S + 10.0 * STEP_PER_GD_S + EVAL_ACTOR_S;
+        let host = |kind: &str, f: f64| HostSpeed {
+            factors: [(kind.to_string(), f)].into_iter().collect(),
+        };
+        let w = estimate_on(&s, &host("ppo", 0.4));
+        let cell = 163_840.0 / (0.4 * ppo.lockstep) + 72_000.0 * step;
+        assert!((w.cell_cpu_s[0] / cell - 1.0).abs() < 1e-12);
+        assert!(
+            w.to_string()
+                .contains("times this host's speed measured now: ppo 0.40x"),
+            "{w}"
+        );
+        let other = estimate_on(&s, &host("sac", 0.4));
+        assert_eq!(other.cell_cpu_s, estimate(&s).cell_cpu_s);
+        assert_eq!(learner_kinds(&s), vec!["ppo"]);
+        assert_eq!(w.slowest_method, "P");
+        assert_eq!(w.method_seconds, vec![("P".to_string(), cell / 2.0)]);
+        assert!(
+            w.to_string().contains(&format!(
+                "\na cell of each method: P {}",
+                duration(cell / 2.0)
+            )),
+            "{w}"
+        );
+        assert!(estimate(&s)
+            .to_string()
+            .contains("`--calibrate` measures this host"));
+    }
+
     /// A cell of two days needs no shards but cannot be brought under a day; ten cells of 0.3
     /// days each (0.15 days of wall on two cores) fit in ceil(10 x 0.15) = 2 shards.
     #[test]
@@ -509,7 +612,10 @@ mod tests {
             cell_cpu_s: vec![0.3 * DAY_S; 10],
             peak_bytes: 0.0,
             largest_method: 0,
+            slowest_method: "m".to_string(),
+            method_seconds: Vec::new(),
             reproducible: false,
+            host: None,
         };
         assert_eq!(shard_seconds(&w, 0, 1), 1.5 * DAY_S);
         assert_eq!(shards_for_a_day(&w), Some(2));
@@ -517,7 +623,13 @@ mod tests {
         assert!(w.to_string().contains("2 shards (`--shard K/2`"), "{w}");
         w.cell_seconds[3] = 2.0 * DAY_S;
         assert_eq!(shards_for_a_day(&w), None);
-        assert!(w.to_string().contains("no number of shards"), "{w}");
+        assert!(
+            w.to_string().contains(
+                "no number of shards brings it under one: its longest cell alone (m) \
+                           takes about 48.0 h"
+            ),
+            "{w}"
+        );
     }
 
     #[test]
@@ -526,5 +638,7 @@ mod tests {
         assert_eq!(bytes(3.0 * 1024.0 * 1024.0), "3.0 MiB");
         assert_eq!(duration(90.0), "1.5 min");
         assert_eq!(duration(7200.0), "2.0 h");
+        assert_eq!(duration(16.04 * 86400.0), "16.0 days");
+        assert_eq!(duration(136.4 * 86400.0), "136 days");
     }
 }
