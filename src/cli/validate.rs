@@ -11,7 +11,8 @@ pub const CALIBRATE_OVER_S: f64 = 600.0;
 /// Whether `bench validate` measures this host before estimating ([`suite::calibrate`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Calibrate {
-    /// When the estimate from the recorded rates is over [`CALIBRATE_OVER_S`].
+    /// When the estimate from the recorded rates is over [`CALIBRATE_OVER_S`] and some
+    /// learner of the suite has a recorded rate.
     Auto,
     /// Always (`--calibrate`).
     Always,
@@ -25,13 +26,16 @@ pub fn validate(path: &Path, calibrate: Calibrate) -> anyhow::Result<String> {
     let s = load(path)?;
     let cells = suite::cells(&s.suite).len();
     let recorded = suite::workload::estimate(&s.suite);
+    let kinds = suite::workload::learner_kinds(&s.suite);
+    let rated = kinds
+        .iter()
+        .any(|k| suite::rates::RATES.iter().any(|r| r.kind == *k));
     let measure = match calibrate {
         Calibrate::Always => true,
-        Calibrate::Auto => recorded.seconds > CALIBRATE_OVER_S,
+        Calibrate::Auto => rated && recorded.seconds > CALIBRATE_OVER_S,
         Calibrate::Never => false,
     };
     let work = if measure {
-        let kinds = suite::workload::learner_kinds(&s.suite);
         let host = suite::calibrate::measure(&kinds)?;
         suite::workload::estimate_on(&s.suite, &host)
     } else {

@@ -1,16 +1,17 @@
-//! How fast this host trains, against the machine [`RATES`] were measured on: `bench validate
-//! --calibrate` trains each rated learner a suite uses on the reference workload of its rate
-//! (the arith bench's: `plugins/learners/benches/arith.rs`, an agent alone, 64-64, the UAV-MEC
-//! paper environment with first-come-first-served, one thread), one agent on each core at once
-//! as a suite's cells share the cores, and divides the env steps per CPU second it reaches here
-//! by the recorded rate. The training estimate then scales every
-//! rate of that learner by the factor ([`HostSpeed`]).
+//! How fast this host trains, against the machine [`RATES`] were measured on. `bench validate`
+//! (`--calibrate`, or by default for a suite the recorded rates put over 10 minutes) trains
+//! each rated learner a suite uses on the reference workload of its rate: the arith bench's
+//! `alone` line (`plugins/learners/benches/arith.rs`: 64-64, the UAV-MEC paper environment with
+//! first-come-first-served, a one-thread pool), one agent on each core at once as a suite's
+//! cells share the cores. The env steps per CPU second reached here over the recorded rate is
+//! the learner's factor ([`HostSpeed`]), which multiplies every rate of that learner.
 //!
 //! The host's speed is not a constant of the machine type: the same binary on the same VM type
-//! ran 1.6-2.7x slower on one day than on another (docs/design.md, "Arithmetic limit"), so a
-//! rate recorded on one day plans another day's run only through such a factor. The workload
-//! runs in the native kernel mode whatever the suite asks; the factor is applied to both modes'
-//! rates.
+//! ran 1.6-3x slower on one day than on another, and two agents at once run each at about 0.6
+//! of one alone (docs/design.md, "`bench validate --calibrate`"), so a rate recorded on one day
+//! plans another day's run only through such a factor. The workload runs in the native kernel
+//! mode, and with the fused updates unless `MECBENCH_CPU_UPDATE=libtorch` is set (which the
+//! recorded native rates do not describe); the factor is applied to both modes' rates.
 
 use crate::suite::limits::MACHINE_CORES;
 use crate::suite::rates::{HostSpeed, RATES, RATE_WIDTH};
@@ -37,8 +38,9 @@ pub enum CalibrationError {
     },
 }
 
-/// How many times one iteration is timed (after one untimed); the rate is their median, since
-/// this host's speed changes from one second to the next by up to a third.
+/// How many times one iteration is timed (after one untimed) on each core; the rate is the
+/// median, since this host's speed changes from one second to the next (the same agent's
+/// iterations by up to 1.8x).
 const REPEATS: usize = 3;
 
 /// One learner's reference workload: the learner at its rate's settings, the envs it steps and
