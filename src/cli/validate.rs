@@ -27,9 +27,7 @@ pub fn validate(path: &Path, calibrate: Calibrate) -> anyhow::Result<String> {
     let cells = suite::cells(&s.suite).len();
     let recorded = suite::workload::estimate(&s.suite);
     let kinds = suite::workload::learner_kinds(&s.suite);
-    let rated = kinds
-        .iter()
-        .any(|k| suite::rates::RATES.iter().any(|r| r.kind == *k));
+    let rated = kinds.iter().any(|k| suite::rates::rate(k).is_some());
     let measure = match calibrate {
         Calibrate::Always => true,
         Calibrate::Auto => rated && recorded.seconds > CALIBRATE_OVER_S,

@@ -1,7 +1,7 @@
-//! How fast this host trains, against the machine [`RATES`] were measured on. `bench validate`
-//! (`--calibrate`, or by default for a suite the recorded rates put over 10 minutes) trains
-//! each rated learner a suite uses on the reference workload of its rate: the arith bench's
-//! `alone` line (`plugins/learners/benches/arith.rs`: 64-64, the UAV-MEC paper environment with
+//! How fast this host trains, against the machine [`RATES`](crate::suite::rates::RATES) were
+//! measured on. `bench validate` (`--calibrate`, or by default for a suite the recorded rates
+//! put over 10 minutes) trains each rated learner a suite uses on the reference workload of its
+//! rate: the arith bench's `alone` line (`plugins/learners/benches/arith.rs`: 64-64, the UAV-MEC paper environment with
 //! first-come-first-served, a one-thread pool), one agent on each core at once as a suite's
 //! cells share the cores. The env steps per CPU second reached here over the recorded rate is
 //! the learner's factor ([`HostSpeed`]), which multiplies every rate of that learner.
@@ -14,7 +14,7 @@
 //! recorded native rates do not describe); the factor is applied to both modes' rates.
 
 use crate::suite::limits::MACHINE_CORES;
-use crate::suite::rates::{HostSpeed, RATES, RATE_WIDTH};
+use crate::suite::rates::{rate, HostSpeed, RATE_WIDTH};
 use mecbench_learners::{Ppo, Sac, Td3, Tdl};
 use mecbench_schedulers::Fcfs;
 use mecbench_sdk::mo::{MoEnv, UavMecMoEnv};
@@ -232,15 +232,15 @@ pub fn measure_rate(kind: &str) -> Result<Option<f64>, CalibrationError> {
 }
 
 /// Measures this host for every learner of `kinds` that has a recorded rate (each once): the
-/// factor is the rate reached here over [`RATES`]' `alone`.
+/// factor is the rate reached here over [`RATES`](crate::suite::rates::RATES)' `alone`.
 pub fn measure(kinds: &[&str]) -> Result<HostSpeed, CalibrationError> {
     let mut host = HostSpeed::default();
-    for r in RATES {
-        if !kinds.contains(&r.kind) {
+    for r in kinds.iter().filter_map(|k| rate(k)) {
+        if host.factors.contains_key(r.kind) {
             continue;
         }
-        if let Some(rate) = measure_rate(r.kind)? {
-            host.factors.insert(r.kind.to_string(), rate / r.alone);
+        if let Some(here) = measure_rate(r.kind)? {
+            host.factors.insert(r.kind.to_string(), here / r.alone);
         }
     }
     Ok(host)

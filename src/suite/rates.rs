@@ -118,6 +118,11 @@ impl fmt::Display for HostSpeed {
     }
 }
 
+/// The recorded rate of the learner of kind `kind`, or `None` for a learner without one.
+pub fn rate(kind: &str) -> Option<&'static Rate> {
+    RATES.iter().find(|r| r.kind == kind)
+}
+
 /// A learner's training cost as its configuration states it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrainingCost {
@@ -167,7 +172,7 @@ fn macs(w: f64) -> f64 {
 /// The (alone, lockstep) rates of `kind` at hidden width `width`, in the reproducible mode or
 /// not.
 fn rate_at(kind: &str, width: usize, reproducible: bool) -> Option<(f64, f64)> {
-    let r = RATES.iter().find(|r| r.kind == kind)?;
+    let r = rate(kind)?;
     let grow = macs(width as f64) / macs(RATE_WIDTH as f64);
     let slow = (1.0 - r.arith) + r.arith * grow;
     let (alone, lockstep) = if reproducible {

@@ -57,8 +57,6 @@ pub struct Workload {
     pub peak_bytes: f64,
     /// The index of the method with the largest memory per cell.
     pub largest_method: usize,
-    /// The name of the method whose cell takes longest (empty for a suite without methods).
-    pub slowest_method: String,
     /// Each method's name and the estimated wall time of one of its cells (s), in the suite's
     /// order.
     pub method_seconds: Vec<(String, f64)>,
@@ -68,6 +66,20 @@ pub struct Workload {
     /// This host's measured speed the rates were scaled by (`bench validate --calibrate`), or
     /// `None` for the rates as recorded.
     pub host: Option<HostSpeed>,
+}
+
+impl Workload {
+    /// The name of the method whose cell takes longest (the first of equals; empty for a
+    /// suite without methods).
+    pub fn slowest_method(&self) -> &str {
+        let mut slowest: Option<&(String, f64)> = None;
+        for m in &self.method_seconds {
+            if slowest.is_none_or(|s| m.1 > s.1) {
+                slowest = Some(m);
+            }
+        }
+        slowest.map_or("", |m| m.0.as_str())
+    }
 }
 
 /// Estimates the work of `suite` (its grid already expanded into methods) from the rates as
@@ -108,7 +120,6 @@ fn estimate_impl(suite: &Suite, host: Option<&HostSpeed>) -> Workload {
         cell_cpu_s: Vec::new(),
         peak_bytes: 0.0,
         largest_method: 0,
-        slowest_method: String::new(),
         method_seconds: Vec::new(),
         reproducible: suite.reproducible,
         host: host.cloned(),
@@ -136,9 +147,6 @@ fn estimate_impl(suite: &Suite, host: Option<&HostSpeed>) -> Workload {
         cpu_s += seeds * cell_cpu;
         // A framework cell trains its lockstep groups on both cores; a single policy on one.
         let threads = if cell.framework { MACHINE_CORES } else { 1 } as f64;
-        if w.cell_seconds.iter().all(|&c| c < cell_cpu / threads) {
-            w.slowest_method = m.name.clone();
-        }
         w.method_seconds.push((m.name.clone(), cell_cpu / threads));
         w.cell_seconds
             .extend(std::iter::repeat_n(cell_cpu / threads, suite.seeds.len()));
@@ -473,14 +481,14 @@ impl fmt::Display for Workload {
                     f,
                     "\nlonger than a day here: {n} shards (`--shard K/{n}`, `bench plan`) bring \
                      each under one (the longest cell, {}, takes about {})",
-                    self.slowest_method,
+                    self.slowest_method(),
                     duration(longest)
                 )?,
                 None => write!(
                     f,
                     "\nlonger than a day here, and no number of shards brings it under one: its \
                      longest cell alone ({}) takes about {} ({} shards, one cell each, take that)",
-                    self.slowest_method,
+                    self.slowest_method(),
                     duration(longest),
                     self.cells
                 )?,
@@ -583,7 +591,7 @@ mod tests {
         let other = estimate_on(&s, &host("sac", 0.4));
         assert_eq!(other.cell_cpu_s, estimate(&s).cell_cpu_s);
         assert_eq!(learner_kinds(&s), vec!["ppo"]);
-        assert_eq!(w.slowest_method, "P");
+        assert_eq!(w.slowest_method(), "P");
         assert_eq!(w.method_seconds, vec![("P".to_string(), cell / 2.0)]);
         assert!(
             w.to_string().contains(&format!(
@@ -612,8 +620,7 @@ mod tests {
             cell_cpu_s: vec![0.3 * DAY_S; 10],
             peak_bytes: 0.0,
             largest_method: 0,
-            slowest_method: "m".to_string(),
-            method_seconds: Vec::new(),
+            method_seconds: vec![("m".to_string(), 0.15 * DAY_S)],
             reproducible: false,
             host: None,
         };
