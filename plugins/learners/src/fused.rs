@@ -4,8 +4,8 @@
 //! buffers allocated once, with no libtorch call between reading the agent's parameters and
 //! Adam state at the start and writing them back at the end.
 //!
-//! It runs where libtorch's CPU kernels are its vectorised ones and the device is the CPU
-//! ([`fused_update`]); the reproducible mode and CUDA keep the libtorch update of `ppo.rs`,
+//! It runs where the device is the CPU ([`fused_update`]), in both modes (the reproducible
+//! mode's products by [`mecbench_nn::exact`]); CUDA keeps the libtorch update of `ppo.rs`,
 //! which computes the same loss (the two agree to float tolerance, tested). Each agent's update
 //! is its own computation, so a lockstep population runs its agents' updates in parallel on
 //! the thread pool, and an agent ends with the weights it gets alone, bit for bit.
@@ -15,14 +15,15 @@ use crate::policy::{ActorCritic, Dims};
 use crate::rollout::{self, Rollout};
 use crate::validate::check_losses;
 use mecbench_nn::cpu::{AdamState, CpuNet, LayerAt};
-use mecbench_nn::nn as snn;
 use mecbench_nn::optim::FlatAdam;
 use mecbench_sdk::PluginError;
 use tch::Device;
 
-/// Whether an agent on `device` takes the fused update: the CPU with libtorch's vectorised
-/// kernels, unless `MECBENCH_CPU_UPDATE=libtorch` asks for the libtorch update (kept for
-/// comparisons; the provenance records the variable).
+/// Whether an agent on `device` takes the fused update: the CPU, in either mode, unless
+/// `MECBENCH_CPU_UPDATE=libtorch` asks for the libtorch update (kept for comparisons; the
+/// provenance records the variable). Where libtorch's kernels are its portable ones (the
+/// reproducible mode) the fused products are [`mecbench_nn::exact`]'s, whose bits hold on any
+/// x86-64 CPU.
 pub(crate) fn fused_update(device: Device) -> bool {
     static LIBTORCH: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     let asked = *LIBTORCH.get_or_init(|| {
@@ -30,7 +31,7 @@ pub(crate) fn fused_update(device: Device) -> bool {
             .map(|v| v.trim() == "libtorch")
             .unwrap_or(false)
     });
-    device == Device::Cpu && !snn::portable_kernels() && !asked
+    device == Device::Cpu && !asked
 }
 
 /// The stacked actor-critic's layers in the flat order of the agent's [`FlatAdam`] (variables

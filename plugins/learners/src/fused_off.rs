@@ -5,10 +5,10 @@
 //! target updates) run with no libtorch call. The parameters are read out of the agent's
 //! stores at the start of the call and written back at its end.
 //!
-//! Where it runs: as the on-policy fused update ([`crate::fused::fused_update`]), the CPU with
-//! libtorch's vectorised kernels; the reproducible mode and CUDA keep the libtorch update of
-//! `sac.rs` and `td3.rs`, which computes the same losses (the two agree to float tolerance,
-//! tested). A population trains its agents in parallel on the thread pool, each exactly as it
+//! Where it runs: as the on-policy fused update ([`crate::fused::fused_update`]), the CPU in
+//! either mode (the reproducible mode's products by [`mecbench_nn::exact`]); CUDA keeps the
+//! libtorch update of `sac.rs` and `td3.rs`, which computes the same losses (the two agree to
+//! float tolerance, tested). A population trains its agents in parallel on the thread pool, each exactly as it
 //! trains alone.
 //!
 //! The networks' layout: [`CpuNet`] reads a member's layer as weights `[in, out]` and biases

@@ -30,8 +30,9 @@ pub(crate) struct CpuMlp {
     layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
     act: Activation,
     /// The fused path's arithmetic (dot products in 8 lanes, [`mecbench_nn::cpu::tanh`]), where
-    /// the agent's update is the fused one ([`crate::fused::fused_update`]); otherwise one
-    /// running sum per output and libm's `tanhf`, the reproducible mode's bits.
+    /// the agent's update is the fused one ([`crate::fused::fused_update`], both modes);
+    /// otherwise (`MECBENCH_CPU_UPDATE=libtorch`, CUDA) one running sum per output and libm's
+    /// `tanhf`.
     fast: bool,
 }
 

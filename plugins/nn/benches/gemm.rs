@@ -56,33 +56,60 @@ fn main() {
         println!("{label:<40} {k:>4} {b:>5} {i:>4} {o:>4} {us:>10.2} {g:>9.1}");
     }
     // The fused update's products (`mecbench_nn::cpu::gemm`: nalgebra, then `matrixmultiply`),
-    // the same shapes, k products one after the other, and the fused path's tanh.
-    println!("fused update (mecbench_nn::cpu), the same shapes:");
-    for &(label, k, b, i, o) in shapes {
-        if o <= 8 || b > 2048 {
-            continue;
-        }
-        let (k, b, i, o) = (k as usize, b as usize, i as usize, o as usize);
-        let x: Vec<f32> = (0..k * b * i).map(|v| (v as f32 * 0.37).sin()).collect();
-        let w: Vec<f32> = (0..k * i * o).map(|v| (v as f32 * 0.11).cos()).collect();
-        let mut y = vec![0f32; k * b * o];
-        let flops = 2.0 * (k * b * i * o) as f64;
-        let (g, us) = rate(flops, || {
-            for j in 0..k {
-                mecbench_nn::cpu::gemm(
-                    b,
-                    i,
-                    o,
-                    &x[j * b * i..],
-                    false,
-                    &w[j * i * o..],
-                    false,
-                    0.0,
-                    &mut y[j * b * o..],
-                );
+    // the same shapes, k products one after the other, and the fused path's tanh; then the
+    // reproducible mode's kernel (`mecbench_nn::exact::gemm`: every sum in the order of k) on
+    // the same shapes and on the backward pass's two transposed layouts.
+    type Gemm = fn(usize, usize, usize, &[f32], bool, &[f32], bool, f32, &mut [f32]);
+    let kernels: [(&str, Gemm); 2] = [
+        ("fused update (mecbench_nn::cpu)", mecbench_nn::cpu::gemm),
+        ("exact (mecbench_nn::exact)", mecbench_nn::exact::gemm),
+    ];
+    for (name, gemm) in kernels {
+        for (layout, at, bt) in [
+            ("", false, false),
+            (" dX = dY W^T", false, true),
+            (" dW = X^T dY", true, false),
+        ] {
+            if layout.is_empty() {
+                println!("{name}, the same shapes:");
+            } else {
+                println!("{name},{layout}:");
             }
-        });
-        println!("{label:<40} {k:>4} {b:>5} {i:>4} {o:>4} {us:>10.2} {g:>9.1}");
+            for &(label, k, b, i, o) in shapes {
+                if o <= 8 || b > 2048 {
+                    continue;
+                }
+                let (k, b, i, o) = (k as usize, b as usize, i as usize, o as usize);
+                // C[m, n] = A[m, kk] B[kk, n] of the layout: forward (b, i, o), dX (b, o, i),
+                // dW (i, b, o).
+                let (m, kk, n) = match (at, bt) {
+                    (false, false) => (b, i, o),
+                    (false, true) => (b, o, i),
+                    _ => (i, b, o),
+                };
+                let x: Vec<f32> = (0..k * m * kk).map(|v| (v as f32 * 0.37).sin()).collect();
+                let w: Vec<f32> = (0..k * kk * n).map(|v| (v as f32 * 0.11).cos()).collect();
+                let mut y = vec![0f32; k * m * n];
+                let flops = 2.0 * (k * m * kk * n) as f64;
+                let beta = if at { 1.0 } else { 0.0 };
+                let (g, us) = rate(flops, || {
+                    for j in 0..k {
+                        gemm(
+                            m,
+                            kk,
+                            n,
+                            &x[j * m * kk..],
+                            at,
+                            &w[j * kk * n..],
+                            bt,
+                            beta,
+                            &mut y[j * m * n..],
+                        );
+                    }
+                });
+                println!("{label:<40} {k:>4} {m:>5} {kk:>4} {n:>4} {us:>10.2} {g:>9.1}");
+            }
+        }
     }
     {
         let mut v: Vec<f32> = (0..10 * 64 * 64)

@@ -12,8 +12,11 @@
 //! `tanh` to a rational interpolant that vectorises.
 //!
 //! The arithmetic is not libtorch's: results agree with it to float tolerance (tested), and,
-//! like libtorch's vectorised kernels, depend on the CPU's instruction set. The reproducible
-//! mode (`ATEN_CPU_CAPABILITY=default`, `MKL_CBWR=COMPATIBLE`) never takes this path.
+//! like libtorch's vectorised kernels, depend on the CPU's instruction set through
+//! `matrixmultiply`. In the reproducible mode (`ATEN_CPU_CAPABILITY=default`,
+//! `MKL_CBWR=COMPATIBLE`) the products go to [`crate::exact`] instead, and nothing else here
+//! depends on the CPU: the 8-lane dot products and the tanh fix their order of operations in
+//! code, and Rust never fuses a multiply and an add.
 
 use crate::nn::Activation;
 use nalgebra::{DMatrixView, DMatrixViewMut, Dyn};
@@ -21,7 +24,9 @@ use nalgebra::{DMatrixView, DMatrixViewMut, Dyn};
 /// Row-major `C[m, n] = A B + beta C` where `A` is `[m, k]` (stored `[k, m]` when `at`) and
 /// `B` is `[k, n]` (stored `[n, k]` when `bt`): nalgebra's column-major `C^T = B^T A^T`, which
 /// calls `matrixmultiply` when every dimension exceeds 5 (a plain loop otherwise). `beta == 0`
-/// never reads `C`.
+/// never reads `C`. Where libtorch runs its portable kernels ([`crate::nn::portable_kernels`]:
+/// the reproducible mode, or a CPU without AVX2 and FMA) it is [`crate::exact::gemm`] instead,
+/// whose bits do not depend on the CPU.
 #[allow(clippy::too_many_arguments)]
 pub fn gemm(
     m: usize,
@@ -34,6 +39,9 @@ pub fn gemm(
     beta: f32,
     c: &mut [f32],
 ) {
+    if crate::nn::portable_kernels() {
+        return crate::exact::gemm(m, k, n, a, at, b, bt, beta, c);
+    }
     if m == 0 || n == 0 {
         return;
     }

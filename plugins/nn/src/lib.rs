@@ -8,6 +8,7 @@
 #![warn(missing_docs)]
 
 pub mod cpu;
+pub mod exact;
 pub mod nn;
 pub mod optim;
 
