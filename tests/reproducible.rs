@@ -1,6 +1,8 @@
 //! The reproducible mode: a tiny suite of the four learners (PPO, TDL, SAC, TD3 on a small
 //! UAV-MEC instance) run by `bench run --reproducible` under each kernel path a CPU could make
-//! libtorch and MKL take (forced here by their variables) gives the same records, bit for bit;
+//! libtorch and MKL take (forced here by their variables), and with the fused paths' products
+//! by their portable build (a CPU without FMA3), gives the same records, bit for bit; the mode
+//! trains by the fused paths (the libtorch update, asked for, gives other bits);
 //! the mode is recorded in the run's provenance; a suite's `reproducible: true` is the same
 //! mode; the library refuses the mode when the process did not start in it.
 //!
@@ -26,12 +28,14 @@ methods:
 ";
 
 /// The kernel and allocator variables a test run may inherit, cleared before each run's own.
-const CLEARED: [&str; 5] = [
+const CLEARED: [&str; 7] = [
     "ATEN_CPU_CAPABILITY",
     "MKL_CBWR",
     "MKL_ENABLE_INSTRUCTIONS",
     "MKL_DEBUG_CPU_TYPE",
     "GLIBC_TUNABLES",
+    "MECBENCH_CPU_UPDATE",
+    "MECBENCH_EXACT_LANES",
 ];
 
 /// `bench run SUITE --out OUT --quiet --jobs 1 EXTRA...` with only the variables `vars` of
@@ -74,6 +78,7 @@ fn the_reproducible_mode_gives_the_same_bits_on_every_kernel_path() {
         &[("ATEN_CPU_CAPABILITY", "default")],
         &[("MKL_ENABLE_INSTRUCTIONS", "SSE4_2")],
         &[("MKL_CBWR", "AUTO")],
+        &[("MECBENCH_EXACT_LANES", "1")],
     ];
     let first = run(
         &suite,
@@ -114,6 +119,23 @@ fn the_reproducible_mode_gives_the_same_bits_on_every_kernel_path() {
     let recs = run(&pinned, &out, &[("ATEN_CPU_CAPABILITY", "avx2")], &[]);
     assert_eq!(recs, first);
     assert!(arithmetic(&out).reproducible);
+    // The mode trains by the fused paths: libtorch's update, asked for, is another arithmetic
+    // (the same losses, other roundings), so every learner's records differ from the mode's.
+    let out = tmp.path().join("libtorch");
+    let recs = run(
+        &suite,
+        &out,
+        &[("MECBENCH_CPU_UPDATE", "libtorch")],
+        &["--reproducible"],
+    );
+    for (x, y) in first.iter().zip(&recs) {
+        assert_eq!(x["status"], y["status"]);
+        assert_ne!(
+            x, y,
+            "{}: the libtorch update gave the mode's bits",
+            x["method"]
+        );
+    }
 }
 
 #[test]

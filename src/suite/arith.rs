@@ -10,10 +10,10 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// The environment variables that steer libtorch's and MKL's choice of CPU kernels, in the
-/// order the records show them, and `MECBENCH_CPU_UPDATE` (`libtorch`: every learner's
-/// libtorch update instead of the fused one where the kernels are vectorised; README, "The
-/// fused update").
-pub const KERNEL_VARS: [&str; 7] = [
+/// order the records show them, `MECBENCH_CPU_UPDATE` (`libtorch`: every learner's libtorch
+/// update instead of the fused one; README, "The fused update") and `MECBENCH_EXACT_LANES`
+/// (`1`: the reproducible mode's products by their portable build, which gives the same bits).
+pub const KERNEL_VARS: [&str; 8] = [
     "ATEN_CPU_CAPABILITY",
     "MKL_CBWR",
     "MKL_ENABLE_INSTRUCTIONS",
@@ -21,6 +21,7 @@ pub const KERNEL_VARS: [&str; 7] = [
     "MKL_NUM_THREADS",
     "OMP_NUM_THREADS",
     "MECBENCH_CPU_UPDATE",
+    "MECBENCH_EXACT_LANES",
 ];
 
 /// The values the reproducible mode pins before libtorch starts: libtorch's portable (non-SIMD

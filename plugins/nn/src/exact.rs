@@ -1,18 +1,23 @@
 //! A matrix product whose every bit is fixed by its definition, on any x86-64 CPU: the fused
 //! path's products in the reproducible mode (see [`crate::cpu::gemm`]).
 //!
-//! Each output is `s = sum_k a_ik b_kj`, summed from 0.0 in the order k = 0, 1, ..., K - 1,
-//! one IEEE multiply and one IEEE add per term (no fused multiply-add: Rust never contracts
-//! them), then `c = s` (`beta == 0`) or `c = beta c + s`. The vector lanes run across output
-//! columns, which are independent, so no sum is reordered: the 4-lane (SSE2) and the 8-lane
-//! (AVX, picked at run time) builds of the kernel give the same bits as the triple loop
-//! ([`gemm_reference`], tested bit for bit), and so does any CPU that rounds to nearest.
+//! Each output is `s = sum_k a_ik b_kj`, taken from `s = 0.0` in the order k = 0, 1, ..., K - 1
+//! by one fused multiply-add per term, `s = fma(a_ik, b_kj, s)` (IEEE 754's `fusedMultiplyAdd`:
+//! the exact `a b + s`, rounded once), then `c = s` (`beta == 0`) or `c = beta c + s`. An IEEE
+//! operation has one correct result, so the value does not depend on how it is computed: the
+//! vector lanes run across output columns, which are independent, so no sum is reordered, and
+//! the FMA3 + AVX build (6 x 16 sums in registers, picked at run time) gives the bits of the
+//! triple loop
+//! ([`gemm_reference`], tested bit for bit), as does the portable build, where `f32::mul_add`
+//! is libm's correctly rounded `fmaf` (slow: a CPU without FMA3, or `MECBENCH_EXACT_LANES=1`).
 //!
-//! Why: `matrixmultiply` (the native fused path) picks its kernel by the CPU (FMA or not,
-//! its blocking), and libtorch's products in the reproducible mode go through MKL's
-//! COMPATIBLE branch, both of which a fused path would either lose bits or speed to. Measured
-//! (docs/design.md, "The reproducible mode takes the fused paths"): this kernel runs the
-//! 64-wide shapes within a small factor of `matrixmultiply`'s FMA kernel.
+//! Why: `matrixmultiply` (the native fused path) picks its kernel and its blocking by the CPU
+//! (FMA or not), and libtorch's products in the reproducible mode go through MKL's COMPATIBLE
+//! branch, which a fused path would have to give up bits or speed for. A multiply and an add
+//! per term (two roundings) would also be exact everywhere, but it ran at half
+//! `matrixmultiply`'s rate on this CPU, which left the fused off-policy cells slower than the
+//! libtorch path in the mode; this kernel runs at about its rate (docs/design.md, "The
+//! reproducible mode takes the fused paths").
 
 use std::cell::RefCell;
 
@@ -22,8 +27,8 @@ thread_local! {
 }
 
 /// Row-major `C[m, n] = A B + beta C` (`A` `[m, k]`, stored `[k, m]` when `at`; `B` `[k, n]`,
-/// stored `[n, k]` when `bt`), each output summed in the order of `k` (module doc). `beta == 0`
-/// never reads `C`.
+/// stored `[n, k]` when `bt`), each output a chain of fused multiply-adds in the order of `k`
+/// (module doc). `beta == 0` never reads `C`.
 #[allow(clippy::too_many_arguments)]
 pub fn gemm(
     m: usize,
@@ -50,16 +55,33 @@ pub fn gemm(
         let mut p = p.borrow_mut();
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx") {
+            if wide_lanes() {
                 pack::<16>(k, n, b, bt, &mut p);
-                // SAFETY: the CPU has AVX (checked above); the function's own code is safe.
-                unsafe { panels_avx(m, k, n, a, at, &p, beta, c) };
+                // SAFETY: the CPU has AVX and FMA3 (checked by `wide_lanes`); the function's
+                // own code is safe.
+                unsafe { panels_fma(m, k, n, a, at, &p, beta, c) };
                 return;
             }
         }
         pack::<8>(k, n, b, bt, &mut p);
         panels::<8>(m, k, n, a, at, &p, beta, c);
     });
+}
+
+/// Whether [`gemm`] takes its FMA3 + AVX build: the CPU has both, unless
+/// `MECBENCH_EXACT_LANES=1` asks for the portable build (read once; for showing that both give
+/// the same bits, as `tests/reproducible.rs` does for whole runs).
+#[cfg(target_arch = "x86_64")]
+fn wide_lanes() -> bool {
+    static WIDE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *WIDE.get_or_init(|| {
+        let narrow = std::env::var("MECBENCH_EXACT_LANES")
+            .map(|v| v.trim() == "1")
+            .unwrap_or(false);
+        !narrow
+            && std::arch::is_x86_feature_detected!("avx")
+            && std::arch::is_x86_feature_detected!("fma")
+    })
 }
 
 /// The definition of [`gemm`], one output at a time: what every build of the kernel equals
@@ -82,7 +104,7 @@ pub fn gemm_reference(
             for kk in 0..k {
                 let x = if at { a[kk * m + i] } else { a[i * k + kk] };
                 let y = if bt { b[j * k + kk] } else { b[kk * n + j] };
-                s += x * y;
+                s = x.mul_add(y, s);
             }
             let o = &mut c[i * n + j];
             *o = if beta == 0.0 { s } else { beta * *o + s };
@@ -110,11 +132,13 @@ fn pack<const W: usize>(k: usize, n: usize, b: &[f32], bt: bool, p: &mut Vec<f32
     }
 }
 
-/// [`panels`] compiled for AVX: the same code, 8 lanes a register.
+/// [`panels`] for AVX and FMA3: 16-column panels in blocks of 6 rows, each block's 6 x 16
+/// sums in twelve registers, one `vfmadd231ps` (IEEE's fused multiply-add, lane by lane) per
+/// 8 of them per `k`.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
+#[target_feature(enable = "avx,fma")]
 #[allow(clippy::too_many_arguments)]
-fn panels_avx(
+fn panels_fma(
     m: usize,
     k: usize,
     n: usize,
@@ -124,7 +148,100 @@ fn panels_avx(
     beta: f32,
     c: &mut [f32],
 ) {
-    panels::<16>(m, k, n, a, at, p, beta, c)
+    // a(i, kk) = a[i * ras + kk * kas]
+    let (ras, kas) = if at { (1, m) } else { (k, 1) };
+    for (q, panel) in p.chunks_exact(k * 16).enumerate() {
+        let j0 = q * 16;
+        let w = (n - j0).min(16);
+        let mut i = 0;
+        while i < m {
+            let rows = (m - i).min(6);
+            let mut acc = [[0f32; 16]; 6];
+            // SAFETY: rows i..i + rows and every kk < k index `a` below m * k (its length),
+            // and every kk < k the panel below k * 16.
+            unsafe {
+                match rows {
+                    6 => block_fma::<6>(a, i, ras, kas, panel, k, &mut acc),
+                    5 => block_fma::<5>(a, i, ras, kas, panel, k, &mut acc),
+                    4 => block_fma::<4>(a, i, ras, kas, panel, k, &mut acc),
+                    3 => block_fma::<3>(a, i, ras, kas, panel, k, &mut acc),
+                    2 => block_fma::<2>(a, i, ras, kas, panel, k, &mut acc),
+                    _ => block_fma::<1>(a, i, ras, kas, panel, k, &mut acc),
+                }
+            }
+            store(&acc[..rows], i, n, j0, w, beta, c);
+            i += rows;
+        }
+    }
+}
+
+/// Rows `i0..i0 + R` of one 16-column panel into `acc`: `s = fma(a(i, kk), b(kk, j), s)` for
+/// kk = 0..k, each lane its own column.
+///
+/// # Safety
+/// The CPU has AVX and FMA3; `a` holds `a(i0 + r, kk) = a[(i0 + r) ras + kk kas]` for r < R,
+/// kk < k, and `panel` holds `k` rows of 16.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,fma")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn block_fma<const R: usize>(
+    a: &[f32],
+    i0: usize,
+    ras: usize,
+    kas: usize,
+    panel: &[f32],
+    k: usize,
+    acc: &mut [[f32; 16]; 6],
+) {
+    use std::arch::x86_64::*;
+    debug_assert!((i0 + R - 1) * ras + (k - 1) * kas < a.len() && panel.len() >= k * 16);
+    let (a, b) = (a.as_ptr(), panel.as_ptr());
+    let mut lo = [_mm256_setzero_ps(); R];
+    let mut hi = [_mm256_setzero_ps(); R];
+    for kk in 0..k {
+        // SAFETY: in bounds by the function's contract.
+        let (b0, b1) = unsafe {
+            (
+                _mm256_loadu_ps(b.add(kk * 16)),
+                _mm256_loadu_ps(b.add(kk * 16 + 8)),
+            )
+        };
+        for r in 0..R {
+            // SAFETY: in bounds by the function's contract.
+            let x = _mm256_set1_ps(unsafe { *a.add((i0 + r) * ras + kk * kas) });
+            lo[r] = _mm256_fmadd_ps(x, b0, lo[r]);
+            hi[r] = _mm256_fmadd_ps(x, b1, hi[r]);
+        }
+    }
+    for r in 0..R {
+        // SAFETY: each row of `acc` holds 16 values.
+        unsafe {
+            _mm256_storeu_ps(acc[r].as_mut_ptr(), lo[r]);
+            _mm256_storeu_ps(acc[r].as_mut_ptr().add(8), hi[r]);
+        }
+    }
+}
+
+/// Writes the first `w` sums of each row of `acc` to rows `i0..` of `C` from column `j0`.
+fn store<const W: usize>(
+    acc: &[[f32; W]],
+    i0: usize,
+    n: usize,
+    j0: usize,
+    w: usize,
+    beta: f32,
+    c: &mut [f32],
+) {
+    for (r, acc) in acc.iter().enumerate() {
+        let row = &mut c[(i0 + r) * n + j0..(i0 + r) * n + j0 + w];
+        if beta == 0.0 {
+            row.copy_from_slice(&acc[..w]);
+        } else {
+            for (o, s) in row.iter_mut().zip(acc) {
+                *o = beta * *o + s;
+            }
+        }
+    }
 }
 
 /// Every panel of `W` columns.
@@ -205,20 +322,11 @@ fn block<const R: usize, const W: usize, const AT: bool>(
         };
         for r in 0..R {
             for l in 0..W {
-                acc[r][l] += x[r] * brow[l];
+                acc[r][l] = x[r].mul_add(brow[l], acc[r][l]);
             }
         }
     }
-    for (r, acc) in acc.iter().enumerate() {
-        let row = &mut c[(i0 + r) * n + j0..(i0 + r) * n + j0 + w];
-        if beta == 0.0 {
-            row.copy_from_slice(&acc[..w]);
-        } else {
-            for (o, s) in row.iter_mut().zip(acc) {
-                *o = beta * *o + s;
-            }
-        }
-    }
+    store(&acc, i0, n, j0, w, beta, c);
 }
 
 #[cfg(test)]
@@ -240,12 +348,12 @@ mod tests {
             bits(&want),
             "{m}x{k}x{n} at {at} bt {bt} beta {beta}"
         );
-        // The 4-lane build, whatever this CPU has.
+        // The portable build (libm's fmaf), whatever this CPU has.
         let mut p = Vec::new();
         pack::<8>(k, n, &b, bt, &mut p);
         let mut narrow = c0.clone();
         panels::<8>(m, k, n, &a, at, &p, beta, &mut narrow);
-        assert_eq!(bits(&narrow), bits(&want), "the 8-wide panels");
+        assert_eq!(bits(&narrow), bits(&want), "the portable build");
     }
 
     #[test]
@@ -274,6 +382,22 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn each_term_is_one_fused_multiply_add() {
+        // (1 + 2^-12)^2 = 1 + 2^-11 + 2^-24: the product rounded to f32 (a tie, to even) loses
+        // the 2^-24, so after the first term, -(1 + 2^-11), a multiply then an add gives 0;
+        // the fused multiply-add keeps it.
+        let x = 1.0 + 2f32.powi(-12);
+        let a = [-1.0, x];
+        let b = [1.0 + 2f32.powi(-11), x];
+        let mut c = [f32::NAN; 1];
+        gemm(1, 2, 1, &a, false, &b, false, 0.0, &mut c);
+        assert_eq!(c[0], 2f32.powi(-24));
+        let mut r = [f32::NAN; 1];
+        gemm_reference(1, 2, 1, &a, false, &b, false, 0.0, &mut r);
+        assert_eq!(r[0], c[0]);
     }
 
     #[test]
