@@ -51,39 +51,43 @@ pub const RATE_WIDTH: usize = 64;
 /// likewise (medians of three alternated on 2026-12-23: alone 2.01x and 3.14x, in a lockstep
 /// population of three 1.80x and 2.24x), and their `arith` is the fused path's fraction of the
 /// limit in that population (15.8 and 18.9 GFLOP/s of 29.6): it sets how their 256-wide cells
-/// scale.
+/// scale. The reproducible rates are the fused paths' in that mode ("The reproducible mode
+/// takes the fused paths"): 2026-12-22's libtorch rates of the mode times the median ratio
+/// fused / libtorch of quick.yaml's cells in the mode, measured alternated on 2026-12-24
+/// (PPO 3.29x, TDL 3.70x, SAC 3.77x, TD3 2.94x; cell ratios, applied to both the alone and the
+/// lockstep rate).
 pub const RATES: &[Rate] = &[
     Rate {
         kind: "ppo",
         alone: 37_900.0,
         lockstep: 28_600.0,
         arith: 0.13,
-        repro_alone: 4_518.0,
-        repro_lockstep: 7_661.0,
+        repro_alone: 14_864.0,
+        repro_lockstep: 25_205.0,
     },
     Rate {
         kind: "tdl",
         alone: 8_980.0,
         lockstep: 11_380.0,
         arith: 0.34,
-        repro_alone: 1_960.0,
-        repro_lockstep: 2_456.0,
+        repro_alone: 7_252.0,
+        repro_lockstep: 9_087.0,
     },
     Rate {
         kind: "sac",
         alone: 638.0,
         lockstep: 764.0,
         arith: 0.53,
-        repro_alone: 171.0,
-        repro_lockstep: 197.0,
+        repro_alone: 645.0,
+        repro_lockstep: 743.0,
     },
     Rate {
         kind: "td3",
         alone: 1_630.0,
         lockstep: 1_612.0,
         arith: 0.64,
-        repro_alone: 290.0,
-        repro_lockstep: 271.0,
+        repro_alone: 853.0,
+        repro_lockstep: 797.0,
     },
 ];
 
