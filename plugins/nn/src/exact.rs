@@ -7,9 +7,10 @@
 //! operation has one correct result, so the value does not depend on how it is computed: the
 //! vector lanes run across output columns, which are independent, so no sum is reordered, and
 //! the FMA3 + AVX build (6 x 16 sums in registers, picked at run time) gives the bits of the
-//! triple loop
-//! ([`gemm_reference`], tested bit for bit), as does the portable build, where `f32::mul_add`
-//! is libm's correctly rounded `fmaf` (slow: a CPU without FMA3, or `MECBENCH_EXACT_LANES=1`).
+//! triple loop ([`gemm_reference`], tested bit for bit), as does the portable build, where
+//! `f32::mul_add` is libm's correctly rounded `fmaf` (slow: a CPU without FMA3, or
+//! `MECBENCH_EXACT_LANES=1`). The bits assume what every x86-64 process runs with unless it
+//! asks otherwise: rounding to nearest, denormals kept.
 //!
 //! Why: `matrixmultiply` (the native fused path) picks its kernel and its blocking by the CPU
 //! (FMA or not), and libtorch's products in the reproducible mode go through MKL's COMPATIBLE
