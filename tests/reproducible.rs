@@ -167,6 +167,18 @@ fn outside_the_mode_the_run_records_the_kernels_and_allocator_it_had() {
     let recs = run(&suite, &own, &vars, &[]);
     assert_eq!(arithmetic(&own).allocator.as_deref(), Some(""));
     assert_eq!(tuned, recs, "the allocator's settings changed a record");
+    // The fused paths' elementwise loops by their SSE build (natively the products stay
+    // `matrixmultiply`'s): the same bits as the AVX build's.
+    let sse = tmp.path().join("sse");
+    let vars = [
+        ("ATEN_CPU_CAPABILITY", "avx2"),
+        ("MECBENCH_EXACT_LANES", "1"),
+    ];
+    let recs = run(&suite, &sse, &vars, &[]);
+    assert_eq!(
+        tuned, recs,
+        "the SSE build of the elementwise loops changed a record"
+    );
 }
 
 #[test]

@@ -12,7 +12,8 @@ use std::collections::BTreeMap;
 /// The environment variables that steer libtorch's and MKL's choice of CPU kernels, in the
 /// order the records show them, `MECBENCH_CPU_UPDATE` (`libtorch`: every learner's libtorch
 /// update instead of the fused one; README, "The fused update") and `MECBENCH_EXACT_LANES`
-/// (`1`: the reproducible mode's products by their portable build, which gives the same bits).
+/// (`1`: the reproducible mode's products by their portable build and the fused paths'
+/// elementwise loops by their SSE build, which give the same bits).
 pub const KERNEL_VARS: [&str; 8] = [
     "ATEN_CPU_CAPABILITY",
     "MKL_CBWR",

@@ -118,15 +118,10 @@ impl CpuMlp {
         for (li, (w, b, inp, outp)) in self.layers.iter().enumerate() {
             next.clear();
             next.resize(rows * outp, 0.0);
-            for r in 0..rows {
-                let xi = &cur[r * inp..(r + 1) * inp];
-                for o in 0..*outp {
-                    next[r * outp + o] = cpu::dot(&w[o * inp..(o + 1) * inp], xi) + b[o];
-                }
-            }
+            cpu::dense(w, b, &cur, rows, *inp, &mut next);
             if li < last {
                 match self.act {
-                    Activation::Tanh => next.iter_mut().for_each(|v| *v = cpu::tanh(*v)),
+                    Activation::Tanh => cpu::tanh_slice(&mut next),
                     Activation::Relu => next.iter_mut().for_each(|v| *v = v.max(0.0)),
                 }
             }

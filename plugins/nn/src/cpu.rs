@@ -17,6 +17,13 @@
 //! `MKL_CBWR=COMPATIBLE`) the products go to [`crate::exact`] instead, and nothing else here
 //! depends on the CPU: the 8-lane dot products and the tanh fix their order of operations in
 //! code, and Rust never fuses a multiply and an add.
+//!
+//! The elementwise loops (the tanh, the dot products, the narrow layers, the bias and
+//! activation gradients, Adam) have two builds, picked at run time: one for AVX where the CPU
+//! has AVX and FMA3, 8 lanes an instruction, and the baseline SSE build, 4 (and the one taken
+//! with `MECBENCH_EXACT_LANES=1`). The AVX build enables `avx`, not `fma`, so every value is
+//! the same bits in both (tested); it runs a PPO minibatch step about 1.1x faster
+//! (`cargo bench -p mecbench-nn --bench lanes`).
 
 use crate::nn::Activation;
 use nalgebra::{DMatrixView, DMatrixViewMut, Dyn};
@@ -79,22 +86,55 @@ pub fn gemm(
     cv.gemm(1.0, &bv, &av, beta);
 }
 
-/// The dot product of two slices of one length, in 8 lanes (then summed lane by lane), so that
-/// the compiler vectorises it without reordering what the code says.
-pub fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0f32; 8];
-    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let tail: f32 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in ca.zip(cb) {
-        for l in 0..8 {
-            acc[l] += x[l] * y[l];
+/// Defines `fn $name(args) = $body;`: a function that calls `$body` (an `#[inline(always)]`
+/// function) compiled for AVX where the CPU has AVX and FMA3 (the test of
+/// [`crate::exact::gemm`]'s FMA build, so `MECBENCH_EXACT_LANES=1` turns it off too), and as
+/// it is otherwise. What changes is only how many lanes a vector instruction holds: the copy
+/// enables `avx`, not `fma`, and Rust never contracts a multiply and an add, so every value is
+/// the same bits either way (tested), and, for example, the 8 running sums of [`dot`] fill one
+/// AVX register instead of two SSE ones.
+macro_rules! lanes {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? = $body:path;) => {
+        $(#[$meta])*
+        #[allow(clippy::too_many_arguments)]
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx")]
+                #[allow(clippy::too_many_arguments)]
+                unsafe fn avx($($arg: $ty),*) $(-> $ret)? {
+                    $body($($arg),*)
+                }
+                if crate::exact::wide_lanes() {
+                    // SAFETY: the CPU has AVX (checked by `wide_lanes`); the body is safe code.
+                    return unsafe { avx($($arg),*) };
+                }
+            }
+            $body($($arg),*)
         }
-    }
+    };
+}
+
+/// The dot product of two slices of one length in 8 lanes: lane `l` sums the products at `l`,
+/// `l + 8`, ... in order; the lanes are summed as `((0 + 4) + (2 + 6)) + ((1 + 5) + (3 + 7))`,
+/// then the products past the last full 8 are added, in order. One AVX register holds the
+/// lanes where the CPU has AVX and FMA3 (and `MECBENCH_EXACT_LANES` is not `1`), two SSE ones
+/// otherwise: the same bits.
+pub fn dot(a: &[f32], b: &[f32]) -> f32 {
+    dot8(a, b)
+}
+
+/// [`dot`]'s arithmetic, inlined into the callers: lane `l` of 8 sums the products at `l`,
+/// `l + 8`, ... in order, the lanes are summed as `((0 + 4) + (2 + 6)) + ((1 + 5) + (3 + 7))`,
+/// then the products past the last full 8 are added, summed in order. On x86-64 the 8 lanes are
+/// one AVX register or two SSE ones, by intrinsics (left to itself the compiler pairs them
+/// into 2-lane vectors); elsewhere a loop. The same bits every way (tested).
+#[inline(always)]
+fn dot8(a: &[f32], b: &[f32]) -> f32 {
+    let n = a.len().min(b.len());
+    let full = n - n % 8;
+    let tail: f32 = a[full..n].iter().zip(&b[full..n]).map(|(x, y)| x * y).sum();
+    let acc = lanes8(&a[..full], &b[..full]);
     let pairs = [
         acc[0] + acc[4],
         acc[1] + acc[5],
@@ -104,7 +144,103 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     (pairs[0] + pairs[2]) + (pairs[1] + pairs[3]) + tail
 }
 
+/// The 8 running sums of [`dot8`] over `a` and `b`, both of a length that 8 divides.
+#[inline(always)]
+fn lanes8(a: &[f32], b: &[f32]) -> [f32; 8] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if crate::exact::wide_lanes() {
+            // SAFETY: the CPU has AVX (checked by `wide_lanes`).
+            unsafe { lanes8_avx(a, b) }
+        } else {
+            lanes8_sse(a, b)
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        lanes8_loop(a, b)
+    }
+}
+
+/// [`lanes8`] as a plain loop: the definition the intrinsic builds are tested against.
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+fn lanes8_loop(a: &[f32], b: &[f32]) -> [f32; 8] {
+    let mut acc = [0f32; 8];
+    for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    acc
+}
+
+/// [`lanes8`] in one AVX register.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn lanes8_avx(a: &[f32], b: &[f32]) -> [f32; 8] {
+    use std::arch::x86_64::*;
+    let mut acc = _mm256_setzero_ps();
+    for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
+        // SAFETY: each chunk holds 8 floats; unaligned loads.
+        let (x, y) = unsafe { (_mm256_loadu_ps(x.as_ptr()), _mm256_loadu_ps(y.as_ptr())) };
+        acc = _mm256_add_ps(acc, _mm256_mul_ps(x, y));
+    }
+    let mut out = [0f32; 8];
+    // SAFETY: `out` holds 8 floats.
+    unsafe { _mm256_storeu_ps(out.as_mut_ptr(), acc) };
+    out
+}
+
+/// [`lanes8`] in two SSE registers (SSE is part of every x86-64 CPU).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn lanes8_sse(a: &[f32], b: &[f32]) -> [f32; 8] {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE is part of x86-64.
+    let (mut lo, mut hi) = unsafe { (_mm_setzero_ps(), _mm_setzero_ps()) };
+    for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
+        // SAFETY: SSE is part of x86-64; each chunk holds 8 floats; unaligned loads of 4 at 0
+        // and 4.
+        unsafe {
+            let (x, y) = (x.as_ptr(), y.as_ptr());
+            lo = _mm_add_ps(lo, _mm_mul_ps(_mm_loadu_ps(x), _mm_loadu_ps(y)));
+            hi = _mm_add_ps(
+                hi,
+                _mm_mul_ps(_mm_loadu_ps(x.add(4)), _mm_loadu_ps(y.add(4))),
+            );
+        }
+    }
+    let mut out = [0f32; 8];
+    // SAFETY: `out` holds 8 floats.
+    unsafe {
+        _mm_storeu_ps(out.as_mut_ptr(), lo);
+        _mm_storeu_ps(out.as_mut_ptr().add(4), hi);
+    }
+    out
+}
+
+lanes! {
+    /// A dense layer by dot products: `y[r, o] = dot(w[o, :], x[r, :]) + b[o]` for `rows` rows
+    /// of `x` (row-major, `inp` wide), `w` out x inp row-major, `out = b.len()`.
+    pub fn dense(w: &[f32], b: &[f32], x: &[f32], rows: usize, inp: usize, y: &mut [f32])
+        = dense_in;
+}
+
+/// [`dense`]'s work.
+#[inline(always)]
+fn dense_in(w: &[f32], b: &[f32], x: &[f32], rows: usize, inp: usize, y: &mut [f32]) {
+    let out = b.len();
+    for r in 0..rows {
+        let xr = &x[r * inp..(r + 1) * inp];
+        for (o, bo) in b.iter().enumerate() {
+            y[r * out + o] = dot8(&w[o * inp..(o + 1) * inp], xr) + bo;
+        }
+    }
+}
+
 /// `y += alpha x`.
+#[inline(always)]
 fn axpy(alpha: f32, x: &[f32], y: &mut [f32]) {
     for (y, x) in y.iter_mut().zip(x) {
         *y += alpha * x;
@@ -117,6 +253,12 @@ fn axpy(alpha: f32, x: &[f32], y: &mut [f32]) {
 /// vectorises, where libm's `tanhf` is a call per value.
 #[inline]
 pub fn tanh(x: f32) -> f32 {
+    tanh_one(x)
+}
+
+/// [`tanh`], inlined into the callers.
+#[inline(always)]
+fn tanh_one(x: f32) -> f32 {
     const A: [f32; 7] = [
         4.893_524_6e-3,
         6.372_619_3e-4,
@@ -142,6 +284,17 @@ pub fn tanh(x: f32) -> f32 {
     } else {
         (p / q).clamp(-1.0, 1.0)
     }
+}
+
+lanes! {
+    /// [`tanh`] of every value of `v`, in place.
+    pub fn tanh_slice(v: &mut [f32]) = tanh_all;
+}
+
+/// [`tanh_slice`]'s work.
+#[inline(always)]
+fn tanh_all(v: &mut [f32]) {
+    v.iter_mut().for_each(|x| *x = tanh_one(*x));
 }
 
 /// Where one layer of a stacked MLP lies in a flat parameter buffer: weights `[k, in, out]`
@@ -195,6 +348,13 @@ impl CpuNet {
     /// The outputs of member `member` of the network in `params` for `rows` input rows `x`
     /// (row-major); kept for [`CpuNet::backward`], and returned.
     pub fn forward(&mut self, params: &[f32], member: usize, x: &[f32], rows: usize) -> &[f32] {
+        forward_lanes(self, params, member, x, rows);
+        self.output()
+    }
+
+    /// [`CpuNet::forward`]'s work.
+    #[inline(always)]
+    fn forward_in(&mut self, params: &[f32], member: usize, x: &[f32], rows: usize) {
         let last = self.layers.len() - 1;
         for (l, at) in self.layers.iter().enumerate() {
             let (inp, out) = (at.inp, at.out);
@@ -209,7 +369,7 @@ impl CpuNet {
                 for r in 0..rows {
                     let xr = &input[r * inp..(r + 1) * inp];
                     for j in 0..out {
-                        y[r * out + j] = dot(xr, &self.wt[j * inp..(j + 1) * inp]) + b[j];
+                        y[r * out + j] = dot8(xr, &self.wt[j * inp..(j + 1) * inp]) + b[j];
                     }
                 }
             } else {
@@ -222,12 +382,11 @@ impl CpuNet {
             }
             if l < last {
                 match self.act {
-                    Activation::Tanh => y.iter_mut().for_each(|v| *v = tanh(*v)),
+                    Activation::Tanh => y.iter_mut().for_each(|v| *v = tanh_one(*v)),
                     Activation::Relu => y.iter_mut().for_each(|v| *v = v.max(0.0)),
                 }
             }
         }
-        self.output()
     }
 
     /// Adds the gradient of the last [`CpuNet::forward`] (of member `member`, inputs `x`) for
@@ -250,6 +409,22 @@ impl CpuNet {
     /// in an actor's loss).
     #[allow(clippy::too_many_arguments)]
     pub fn backward_into(
+        &mut self,
+        params: &[f32],
+        member: usize,
+        x: &[f32],
+        rows: usize,
+        dy: &[f32],
+        grads: Option<&mut [f32]>,
+        dx: Option<&mut Vec<f32>>,
+    ) {
+        backward_lanes(self, params, member, x, rows, dy, grads, dx)
+    }
+
+    /// [`CpuNet::backward_into`]'s work.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn backward_in(
         &mut self,
         params: &[f32],
         member: usize,
@@ -336,6 +511,7 @@ impl CpuNet {
 
     /// Adds the weight gradient `x^T dy` of one layer (`x` rows x inp, `dy` rows x out) into
     /// `dw` (inp x out).
+    #[inline(always)]
     fn weight_grad(
         wt: &mut Vec<f32>,
         input: &[f32],
@@ -370,12 +546,66 @@ impl CpuNet {
 }
 
 /// `w` (`[inp, out]` row-major) transposed into `wt` (`[out, inp]`).
+#[inline(always)]
 fn transpose_into(w: &[f32], inp: usize, out: usize, wt: &mut Vec<f32>) {
     wt.resize(out * inp, 0.0);
     for i in 0..inp {
         for j in 0..out {
             wt[j * inp + i] = w[i * out + j];
         }
+    }
+}
+
+lanes! {
+    /// [`CpuNet::forward`] in lanes.
+    fn forward_lanes(net: &mut CpuNet, params: &[f32], member: usize, x: &[f32], rows: usize)
+        = CpuNet::forward_in;
+}
+
+lanes! {
+    /// [`CpuNet::backward_into`] in lanes.
+    fn backward_lanes(
+        net: &mut CpuNet,
+        params: &[f32],
+        member: usize,
+        x: &[f32],
+        rows: usize,
+        dy: &[f32],
+        grads: Option<&mut [f32]>,
+        dx: Option<&mut Vec<f32>>,
+    ) = CpuNet::backward_in;
+}
+
+lanes! {
+    /// The sum of the squares of `g`, each chunk of 1,024 by [`dot`], in `f64`.
+    fn sum_sq(g: &[f32]) -> f64 = sum_sq_in;
+}
+
+/// [`sum_sq`]'s work.
+#[inline(always)]
+fn sum_sq_in(g: &[f32]) -> f64 {
+    g.chunks(1024).map(|c| f64::from(dot8(c, c))).sum::<f64>()
+}
+
+lanes! {
+    /// [`AdamState::step`]'s update of every parameter.
+    fn adam_lanes(st: &mut AdamState, k: [f32; 5]) = adam_in;
+}
+
+/// [`adam_lanes`]'s work: `k` is `[1 - beta1, 1 - beta2, -lr / bc1, 1 / sqrt(bc2), eps]`.
+#[inline(always)]
+fn adam_in(st: &mut AdamState, k: [f32; 5]) {
+    let [w1, w2, scale, inv_bc2, eps] = k;
+    for (((p, g), m), v) in st
+        .params
+        .iter_mut()
+        .zip(&st.grads)
+        .zip(st.m.iter_mut())
+        .zip(st.v.iter_mut())
+    {
+        *m += w1 * (g - *m);
+        *v += w2 * (g * g - *v);
+        *p += scale * *m / (v.sqrt() * inv_bc2 + eps);
     }
 }
 
@@ -404,11 +634,7 @@ impl AdamState {
     /// Scales the gradients so that their joint norm is at most `max` (PyTorch's
     /// `clip_grad_norm_`, as [`crate::optim::FlatAdam::clip_grad_norm`]).
     pub fn clip_grad_norm(&mut self, max: f64) {
-        let sq: f64 = self
-            .grads
-            .chunks(1024)
-            .map(|c| f64::from(dot(c, c)))
-            .sum::<f64>();
+        let sq = sum_sq(&self.grads);
         let coef = max / (sq.sqrt() + 1e-6);
         if coef < 1.0 {
             let c = coef as f32;
@@ -427,17 +653,7 @@ impl AdamState {
         let scale = (-lr / bc1) as f32;
         let inv_bc2 = (1.0 / bc2.sqrt()) as f32;
         let eps = eps as f32;
-        for (((p, g), m), v) in self
-            .params
-            .iter_mut()
-            .zip(&self.grads)
-            .zip(self.m.iter_mut())
-            .zip(self.v.iter_mut())
-        {
-            *m += w1 * (g - *m);
-            *v += w2 * (g * g - *v);
-            *p += scale * *m / (v.sqrt() * inv_bc2 + eps);
-        }
+        adam_lanes(self, [w1, w2, scale, inv_bc2, eps]);
     }
 }
 
@@ -603,6 +819,139 @@ mod tests {
             back.params[0] += 1.0;
             opt.import_state(&back).unwrap();
             assert_eq!(opt.export_state().params, back.params);
+        }
+    }
+
+    /// The AVX copies of the elementwise loops ([`lanes`]) and the intrinsic builds of
+    /// [`dot8`]'s lanes give the bits of the baseline (SSE) build, value for value: tanh over a
+    /// sweep of [-12, 12] and its edges, dot products of every length up to 70, a dense layer,
+    /// a forward and backward pass of both activations, and Adam steps.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx_build_gives_the_bits_of_the_baseline_build() {
+        assert!(
+            std::arch::is_x86_feature_detected!("avx"),
+            "this test needs a CPU with AVX"
+        );
+        #[target_feature(enable = "avx")]
+        fn tanh_avx(v: &mut [f32]) {
+            tanh_all(v)
+        }
+        #[target_feature(enable = "avx")]
+        fn adam_avx(st: &mut AdamState, k: [f32; 5]) {
+            adam_in(st, k)
+        }
+        #[target_feature(enable = "avx")]
+        #[allow(clippy::too_many_arguments)]
+        fn pass_avx(
+            net: &mut CpuNet,
+            params: &[f32],
+            x: &[f32],
+            rows: usize,
+            dy: &[f32],
+            grads: &mut [f32],
+            dx: &mut Vec<f32>,
+        ) {
+            net.forward_in(params, 1, x, rows);
+            net.backward_in(params, 1, x, rows, dy, Some(grads), Some(dx));
+        }
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+        // tanh: 2^20 steps over [-12, 12], the branch points and the special values.
+        let mut v: Vec<f32> = (0..1 << 20)
+            .map(|i| -12.0 + 24.0 * i as f32 / (1 << 20) as f32)
+            .collect();
+        v.extend([
+            0.0,
+            -0.0,
+            4e-4,
+            -4e-4,
+            3.9999e-4,
+            9.0,
+            -9.0,
+            9.0001,
+            f32::INFINITY,
+        ]);
+        v.extend([f32::NEG_INFINITY, f32::MIN_POSITIVE, 1e-30]);
+        let (mut plain, mut wide) = (v.clone(), v.clone());
+        tanh_all(&mut plain);
+        // SAFETY: the CPU has AVX (asserted).
+        unsafe { tanh_avx(&mut wide) };
+        assert_eq!(bits(&plain), bits(&wide), "tanh");
+        // dot: every length up to 70.
+        for n in 0..=70 {
+            let a: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin() * 1e3).collect();
+            let b: Vec<f32> = (0..n).map(|i| (i as f32 * 0.11).cos() / 7.0).collect();
+            let full = n - n % 8;
+            let want = lanes8_loop(&a[..full], &b[..full]);
+            // SAFETY: the CPU has AVX (asserted).
+            let avx = unsafe { lanes8_avx(&a[..full], &b[..full]) };
+            assert_eq!(bits(&want), bits(&avx), "lanes of {n}: AVX");
+            assert_eq!(
+                bits(&want),
+                bits(&lanes8_sse(&a[..full], &b[..full])),
+                "SSE {n}"
+            );
+        }
+        // A dense layer by dot products, 25 -> 64 on 5 rows.
+        #[target_feature(enable = "avx")]
+        fn dense_avx(w: &[f32], b: &[f32], x: &[f32], y: &mut [f32]) {
+            dense_in(w, b, x, 5, 25, y)
+        }
+        let w: Vec<f32> = (0..64 * 25).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..64).map(|i| (i as f32 * 0.5).cos()).collect();
+        let x: Vec<f32> = (0..5 * 25).map(|i| (i as f32 * 0.21).sin() * 3.0).collect();
+        let (mut plain, mut wide) = (vec![0f32; 5 * 64], vec![0f32; 5 * 64]);
+        dense_in(&w, &b, &x, 5, 25, &mut plain);
+        // SAFETY: the CPU has AVX (asserted).
+        unsafe { dense_avx(&w, &b, &x, &mut wide) };
+        assert_eq!(bits(&plain), bits(&wide), "dense");
+        // A forward and backward pass of member 1 (output 3 wide: the dot products) of both
+        // activations, and three Adam steps of its gradient.
+        for act in [Activation::Tanh, Activation::Relu] {
+            let (_vs, _net, opt, layers) = stacked(act);
+            let state = opt.export_state();
+            let rows = 10;
+            let x: Vec<f32> = (0..rows * 7)
+                .map(|i| (i as f32 * 0.73).sin() * 2.0)
+                .collect();
+            let dy: Vec<f32> = (0..rows * 3).map(|i| (i as f32 * 0.29).cos()).collect();
+            let mut runs = Vec::new();
+            for avx in [false, true] {
+                let mut net = CpuNet::new(layers.clone(), act);
+                let mut st = state.clone();
+                let mut dx = Vec::new();
+                if avx {
+                    // SAFETY: the CPU has AVX (asserted).
+                    unsafe {
+                        pass_avx(&mut net, &st.params, &x, rows, &dy, &mut st.grads, &mut dx)
+                    };
+                } else {
+                    net.forward_in(&st.params, 1, &x, rows);
+                    net.backward_in(
+                        &st.params,
+                        1,
+                        &x,
+                        rows,
+                        &dy,
+                        Some(&mut st.grads),
+                        Some(&mut dx),
+                    );
+                }
+                let y = net.output().to_vec();
+                for t in 1..=3 {
+                    st.steps = t;
+                    let k = [0.1, 1e-3, -1e-2 / (1.0 - 0.9f32.powi(t as i32)), 1.7, 1e-8];
+                    if avx {
+                        // SAFETY: the CPU has AVX (asserted).
+                        unsafe { adam_avx(&mut st, k) };
+                    } else {
+                        adam_in(&mut st, k);
+                    }
+                }
+                runs.push((bits(&y), bits(&dx), bits(&st.grads), bits(&st.params)));
+            }
+            assert!(runs[0].2.iter().any(|&g| g != 0), "{act:?}: a gradient");
+            assert_eq!(runs[0], runs[1], "{act:?}");
         }
     }
 

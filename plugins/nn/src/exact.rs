@@ -71,9 +71,10 @@ pub fn gemm(
 
 /// Whether [`gemm`] takes its FMA3 + AVX build: the CPU has both, unless
 /// `MECBENCH_EXACT_LANES=1` asks for the portable build (read once; for showing that both give
-/// the same bits, as `tests/reproducible.rs` does for whole runs).
+/// the same bits, as `tests/reproducible.rs` does for whole runs). The elementwise loops of
+/// [`crate::cpu`] take their AVX build by the same test.
 #[cfg(target_arch = "x86_64")]
-fn wide_lanes() -> bool {
+pub(crate) fn wide_lanes() -> bool {
     static WIDE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *WIDE.get_or_init(|| {
         let narrow = std::env::var("MECBENCH_EXACT_LANES")
@@ -126,8 +127,22 @@ fn pack<const W: usize>(k: usize, n: usize, b: &[f32], bt: bool, p: &mut Vec<f32
                 for (l, v) in row[..w].iter_mut().enumerate() {
                     *v = b[(j0 + l) * k + kk];
                 }
+            } else if w == W {
+                // A copy of a constant length, inlined (a slice of length w is a call to libc's
+                // memmove per row: 5% of a PPO cell's time in the reproducible mode).
+                let src: &[f32; W] = match b[kk * n + j0..kk * n + j0 + W].try_into() {
+                    Ok(src) => src,
+                    Err(_) => unreachable!("a range of W values"),
+                };
+                let dst: &mut [f32; W] = match row.try_into() {
+                    Ok(dst) => dst,
+                    Err(_) => unreachable!("a panel row of W values"),
+                };
+                *dst = *src;
             } else {
-                row[..w].copy_from_slice(&b[kk * n + j0..kk * n + j0 + w]);
+                for (v, x) in row[..w].iter_mut().zip(&b[kk * n + j0..kk * n + j0 + w]) {
+                    *v = *x;
+                }
             }
         }
     }
