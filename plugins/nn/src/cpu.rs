@@ -124,11 +124,8 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     dot8(a, b)
 }
 
-/// [`dot`]'s arithmetic, inlined into the callers: lane `l` of 8 sums the products at `l`,
-/// `l + 8`, ... in order, the lanes are summed as `((0 + 4) + (2 + 6)) + ((1 + 5) + (3 + 7))`,
-/// then the products past the last full 8 are added, summed in order. On x86-64 the 8 lanes are
-/// one AVX register or two SSE ones, by intrinsics (left to itself the compiler pairs them
-/// into 2-lane vectors); elsewhere a loop. The same bits every way (tested).
+/// [`dot`], inlined into the callers. On x86-64 the 8 lanes are intrinsics (left to itself the
+/// compiler pairs them into 2-lane vectors); elsewhere a loop.
 #[inline(always)]
 fn dot8(a: &[f32], b: &[f32]) -> f32 {
     let n = a.len().min(b.len());
@@ -251,14 +248,8 @@ fn axpy(alpha: f32, x: &[f32], y: &mut [f32]) {
 /// coefficients Eigen publishes (`generic_fast_tanh_float`; outside that range tanh is +-1 in
 /// f32): within a few ulp of the correctly rounded value (tested against f64), and it
 /// vectorises, where libm's `tanhf` is a call per value.
-#[inline]
-pub fn tanh(x: f32) -> f32 {
-    tanh_one(x)
-}
-
-/// [`tanh`], inlined into the callers.
 #[inline(always)]
-fn tanh_one(x: f32) -> f32 {
+pub fn tanh(x: f32) -> f32 {
     const A: [f32; 7] = [
         4.893_524_6e-3,
         6.372_619_3e-4,
@@ -294,7 +285,7 @@ lanes! {
 /// [`tanh_slice`]'s work.
 #[inline(always)]
 fn tanh_all(v: &mut [f32]) {
-    v.iter_mut().for_each(|x| *x = tanh_one(*x));
+    v.iter_mut().for_each(|x| *x = tanh(*x));
 }
 
 /// Where one layer of a stacked MLP lies in a flat parameter buffer: weights `[k, in, out]`
@@ -366,12 +357,7 @@ impl CpuNet {
             y.resize(rows * out, 0.0);
             if out <= NARROW {
                 transpose_into(w, inp, out, &mut self.wt);
-                for r in 0..rows {
-                    let xr = &input[r * inp..(r + 1) * inp];
-                    for j in 0..out {
-                        y[r * out + j] = dot8(xr, &self.wt[j * inp..(j + 1) * inp]) + b[j];
-                    }
-                }
+                dense_in(&self.wt, b, input, rows, inp, y);
             } else {
                 gemm(rows, inp, out, input, false, w, false, 0.0, y);
                 for yr in y.chunks_exact_mut(out) {
@@ -382,7 +368,7 @@ impl CpuNet {
             }
             if l < last {
                 match self.act {
-                    Activation::Tanh => y.iter_mut().for_each(|v| *v = tanh_one(*v)),
+                    Activation::Tanh => tanh_all(y),
                     Activation::Relu => y.iter_mut().for_each(|v| *v = v.max(0.0)),
                 }
             }
