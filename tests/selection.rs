@@ -249,3 +249,29 @@ fn a_prediction_guided_run_is_reproducible() {
         .flat_map(|g| &g.tasks)
         .all(|t| t.predicted.is_some() && t.parent.is_some()));
 }
+
+/// The tasks' iterations go to whichever thread is free (`framework::chains`), so the schedule
+/// changes with the thread count; the run must not: one thread and three give the same bits.
+#[test]
+fn a_run_gives_the_same_bits_on_one_thread_and_on_three() {
+    let on = |threads: usize| -> EmoOutcome {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool")
+            .install(|| run(Selection::Prediction, 11))
+    };
+    let (a, b) = (on(1), on(3));
+    assert_eq!(front(&a), front(&b));
+    let record = |o: &EmoOutcome| -> Vec<(f64, Vec<Vec<f64>>, u64)> {
+        o.generations
+            .iter()
+            .map(|g| {
+                let costs = g.tasks.iter().map(|t| t.objectives.clone()).collect();
+                (g.hypervolume, costs, g.env_steps)
+            })
+            .collect()
+    };
+    assert_eq!(record(&a), record(&b));
+    assert_eq!(a.generations.len(), 11);
+}

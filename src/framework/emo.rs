@@ -186,10 +186,10 @@ fn lock(a: &Shared) -> std::sync::MutexGuard<'_, Box<dyn Agent>> {
     a.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// Tasks trained in lockstep together: a generation's N_p tasks are cut into this many groups
-/// of consecutive tasks (fixed, not the thread count, so that a result never depends on the
-/// machine), each group trained as one batched population ([`Agent::train_lockstep`]) and the
-/// groups in parallel.
+/// Tasks trained in lockstep together where the learner's lockstep path batches them
+/// ([`Agent::lockstep_batches`]): a generation's N_p tasks are cut into this many groups of
+/// consecutive tasks (fixed, not the thread count, so that a result never depends on the
+/// machine), each group trained as one batched population ([`Agent::train_lockstep`]).
 const LOCKSTEP_GROUPS: usize = 2;
 
 /// A task to train: its agent, weight and index in the generation.
@@ -211,10 +211,13 @@ struct Round {
 }
 
 /// Trains each task of `tasks` for `iters` iterations on its own environments and evaluates
-/// it, the tasks cut into [`LOCKSTEP_GROUPS`] groups trained in parallel. Within a group the
-/// tasks train one iteration at a time in lockstep where the learner can
-/// ([`Agent::train_lockstep`]), else each on its own. As in PGMORL's reference code, each
-/// policy is also evaluated after every earlier iteration, on a snapshot
+/// it. Where the learner's lockstep path batches agents ([`Agent::lockstep_batches`]) the tasks
+/// are cut into [`LOCKSTEP_GROUPS`] groups, each training one iteration at a time in lockstep
+/// ([`Agent::train_lockstep`]); otherwise (the fused CPU paths, whose lockstep runs each agent's
+/// own computation) each task is a group of its own. A group's iterations are a chain of units
+/// on the thread pool ([`super::chains`]), so that the threads stay busy without a barrier
+/// after each round of iterations; either way each task's arithmetic is its own. As in PGMORL's
+/// reference code, each policy is also evaluated after every earlier iteration, on a snapshot
 /// ([`Agent::snapshot`]), for EP. Snapshots dominated by another policy of the same run are
 /// dropped at once (EP would drop them anyway), and so are snapshots whose objectives are not
 /// finite; only the run's last policy must be finite.
@@ -223,113 +226,168 @@ fn train_tasks(
     tasks: Vec<Task>,
     round: Round,
 ) -> Result<Vec<Trained>, EmoError> {
-    let per = tasks.len().div_ceil(LOCKSTEP_GROUPS).max(1);
-    let mut groups: Vec<Vec<Task>> = Vec::new();
+    let batches = tasks.first().is_some_and(|t| t.0.lockstep_batches());
+    let per = if batches {
+        tasks.len().div_ceil(LOCKSTEP_GROUPS).max(1)
+    } else {
+        1
+    };
+    let mut cut: Vec<Vec<Task>> = Vec::new();
     let mut it = tasks.into_iter().peekable();
     while it.peek().is_some() {
-        groups.push(it.by_ref().take(per).collect());
+        cut.push(it.by_ref().take(per).collect());
     }
-    let done: Vec<Result<Vec<Trained>, EmoError>> = groups
+    let mut groups: Vec<Group> = cut
         .into_par_iter()
-        .map(|g| train_group(hooks, g, round))
+        .map(|g| Group::new(hooks, g, round))
         .collect();
+    super::chains::run(&mut groups, round.iters, |g, it| {
+        g.iterate(hooks, round, it)
+    })?;
     let mut out = Vec::new();
-    for g in done {
-        out.extend(g?);
+    for g in groups {
+        out.extend(g.finish(hooks, round.generation)?);
     }
     Ok(out)
 }
 
-/// [`train_tasks`] for one group.
-fn train_group(
-    hooks: &dyn EmoHooks,
-    tasks: Vec<Task>,
-    round: Round,
-) -> Result<Vec<Trained>, EmoError> {
-    let Round {
-        generation,
-        iters,
-        seed,
-    } = round;
-    let finite = |eval: &PolicyEval| eval.objectives.iter().all(|x| x.is_finite());
-    let mut envs: Vec<VecEnv> = tasks
-        .iter()
-        .map(|(a, _, task)| hooks.train_envs(a.as_ref(), generation, *task))
-        .collect();
-    let (mut agents, meta): (Vec<Box<dyn Agent>>, Vec<TaskMeta>) =
-        tasks.into_iter().map(|(a, w, t)| (a, (w, t))).unzip();
-    let mut intermediate: Vec<Vec<(Shared, PolicyEval)>> = vec![Vec::new(); agents.len()];
-    let mut checkpoints: Vec<Vec<Vec<f64>>> = vec![Vec::with_capacity(iters); agents.len()];
-    let mut eval_steps = vec![0u64; agents.len()];
-    for it in 1..=iters {
-        let together = match agents.split_first_mut() {
-            Some((first, rest)) => first.train_lockstep(rest, &mut envs, 1),
-            None => return Ok(Vec::new()),
+/// Tasks of [`train_tasks`] trained together, and what their iterations have gathered.
+struct Group {
+    agents: Vec<Box<dyn Agent>>,
+    meta: Vec<TaskMeta>,
+    envs: Vec<VecEnv>,
+    /// Each task's undominated snapshots so far.
+    intermediate: Vec<Vec<(Shared, PolicyEval)>>,
+    /// Each task's costs after each iteration so far.
+    checkpoints: Vec<Vec<Vec<f64>>>,
+    /// Each task's evaluation steps so far.
+    eval_steps: Vec<u64>,
+    /// Each task's final evaluation, after its last iteration.
+    finals: Option<Vec<PolicyEval>>,
+}
+
+impl Group {
+    fn new(hooks: &dyn EmoHooks, tasks: Vec<Task>, round: Round) -> Group {
+        let envs: Vec<VecEnv> = tasks
+            .iter()
+            .map(|(a, _, task)| hooks.train_envs(a.as_ref(), round.generation, *task))
+            .collect();
+        let n = tasks.len();
+        let (agents, meta): (Vec<Box<dyn Agent>>, Vec<TaskMeta>) =
+            tasks.into_iter().map(|(a, w, t)| (a, (w, t))).unzip();
+        Group {
+            agents,
+            meta,
+            envs,
+            intermediate: vec![Vec::new(); n],
+            checkpoints: vec![Vec::with_capacity(round.iters); n],
+            eval_steps: vec![0; n],
+            finals: None,
+        }
+    }
+
+    /// Iteration `it` (from 1) of every task of the group, then the evaluation of a snapshot
+    /// of each, or after the last iteration each task's final evaluation.
+    fn iterate(&mut self, hooks: &dyn EmoHooks, round: Round, it: usize) -> Result<(), EmoError> {
+        let Round {
+            generation,
+            iters,
+            seed,
+        } = round;
+        let finite = |eval: &PolicyEval| eval.objectives.iter().all(|x| x.is_finite());
+        let together = match self.agents.split_first_mut() {
+            Some((first, rest)) => first.train_lockstep(rest, &mut self.envs, 1),
+            None => return Ok(()),
         };
         match together {
             Some(r) => {
                 r?;
             }
             None => {
-                agents
+                self.agents
                     .par_iter_mut()
-                    .zip(envs.par_iter_mut())
+                    .zip(self.envs.par_iter_mut())
                     .map(|(a, e)| a.train(e, 1).map(|_| ()))
                     .collect::<Result<Vec<()>, _>>()?;
             }
         }
-        if it < iters {
-            let evals: Vec<Result<Snapshot, EmoError>> = agents
-                .par_iter_mut()
-                .zip(&meta)
-                .map(|(agent, (_, task))| {
-                    let stream = (generation as u64) << 40 | (*task as u64) << 20 | it as u64;
-                    let mut copy = agent.snapshot(derive_seed(seed, "snapshot", stream))?;
-                    let eval = hooks.evaluate(copy.as_mut());
-                    Ok((copy, eval))
-                })
-                .collect();
-            for (k, r) in evals.into_iter().enumerate() {
-                let (copy, eval) = r?;
-                eval_steps[k] += eval.steps;
-                checkpoints[k].push(eval.objectives.clone());
-                if finite(&eval) && keep_undominated(&mut intermediate[k], &eval.objectives) {
-                    intermediate[k].push((Arc::new(Mutex::new(copy)), eval));
-                }
+        if it >= iters {
+            self.finals = Some(self.final_evals(hooks));
+            return Ok(());
+        }
+        let evals: Vec<Result<Snapshot, EmoError>> = self
+            .agents
+            .par_iter_mut()
+            .zip(&self.meta)
+            .map(|(agent, (_, task))| {
+                let stream = (generation as u64) << 40 | (*task as u64) << 20 | it as u64;
+                let mut copy = agent.snapshot(derive_seed(seed, "snapshot", stream))?;
+                let eval = hooks.evaluate(copy.as_mut());
+                Ok((copy, eval))
+            })
+            .collect();
+        for (k, r) in evals.into_iter().enumerate() {
+            let (copy, eval) = r?;
+            self.eval_steps[k] += eval.steps;
+            self.checkpoints[k].push(eval.objectives.clone());
+            if finite(&eval) && keep_undominated(&mut self.intermediate[k], &eval.objectives) {
+                self.intermediate[k].push((Arc::new(Mutex::new(copy)), eval));
             }
         }
+        Ok(())
     }
-    let finals: Vec<PolicyEval> = agents
-        .par_iter_mut()
-        .map(|a| hooks.evaluate(a.as_mut()))
-        .collect();
-    let mut out = Vec::with_capacity(agents.len());
-    for (k, ((agent, eval), (weight, task))) in agents.into_iter().zip(finals).zip(meta).enumerate()
-    {
-        if let Some(bad) = eval.objectives.iter().find(|x| !x.is_finite()) {
-            return Err(EmoError::NotFinite {
-                task,
-                generation,
-                value: *bad,
+
+    fn final_evals(&mut self, hooks: &dyn EmoHooks) -> Vec<PolicyEval> {
+        self.agents
+            .par_iter_mut()
+            .map(|a| hooks.evaluate(a.as_mut()))
+            .collect()
+    }
+
+    /// The trained tasks, each with its final evaluation.
+    fn finish(mut self, hooks: &dyn EmoHooks, generation: usize) -> Result<Vec<Trained>, EmoError> {
+        let finals = match self.finals.take() {
+            Some(f) => f,
+            None => self.final_evals(hooks),
+        };
+        let Group {
+            agents,
+            meta,
+            envs,
+            mut intermediate,
+            mut checkpoints,
+            eval_steps,
+            ..
+        } = self;
+        let mut out = Vec::with_capacity(agents.len());
+        for (k, ((agent, eval), (weight, task))) in
+            agents.into_iter().zip(finals).zip(meta).enumerate()
+        {
+            if let Some(bad) = eval.objectives.iter().find(|x| !x.is_finite()) {
+                return Err(EmoError::NotFinite {
+                    task,
+                    generation,
+                    value: *bad,
+                });
+            }
+            let mut inter = std::mem::take(&mut intermediate[k]);
+            keep_undominated(&mut inter, &eval.objectives);
+            let mut checks = std::mem::take(&mut checkpoints[k]);
+            checks.push(eval.objectives.clone());
+            out.push(Trained {
+                steps: envs[k].steps() + eval_steps[k] + eval.steps,
+                agent: Arc::new(Mutex::new(agent)),
+                eval,
+                weight,
+                intermediate: inter,
+                checkpoints: checks,
+                node: 0,
+                parent: None,
+                predicted: None,
             });
         }
-        let mut inter = std::mem::take(&mut intermediate[k]);
-        keep_undominated(&mut inter, &eval.objectives);
-        let mut checks = std::mem::take(&mut checkpoints[k]);
-        checks.push(eval.objectives.clone());
-        out.push(Trained {
-            steps: envs[k].steps() + eval_steps[k] + eval.steps,
-            agent: Arc::new(Mutex::new(agent)),
-            eval,
-            weight,
-            intermediate: inter,
-            checkpoints: checks,
-            node: 0,
-            parent: None,
-            predicted: None,
-        });
+        Ok(out)
     }
-    Ok(out)
 }
 
 /// Drops the members of `set` that `f` dominates (minimisation); true when no member dominates

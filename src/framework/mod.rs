@@ -6,6 +6,7 @@
 //!
 //! May import: [`crate::suite`], [`crate::results`] (and the plugin crates).
 
+mod chains;
 pub mod emo;
 pub mod population;
 pub mod selection;

@@ -294,6 +294,12 @@ impl<A: OffPolicy> Agent for OffPolicyAgent<A> {
         Some(self)
     }
 
+    /// Libtorch's lockstep path batches the agents; the fused path runs each agent's own
+    /// computation (see `train_lockstep`).
+    fn lockstep_batches(&self) -> bool {
+        !crate::fused::fused_update(self.core.device)
+    }
+
     /// The agents in lockstep ([`crate::offpolicy_lockstep`]) where they can run as one (the
     /// same config and counters, stacked twin critics, equal environment copies, at least two
     /// agents); else `None`.

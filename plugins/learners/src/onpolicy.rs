@@ -142,6 +142,12 @@ impl<A: OnPolicy> Agent for OnPolicyAgent<A> {
         Some(self)
     }
 
+    /// Libtorch's lockstep path batches the agents; the fused path runs each agent's own
+    /// computation (see `train_lockstep`).
+    fn lockstep_batches(&self) -> bool {
+        !crate::fused::fused_update(self.core.device)
+    }
+
     fn train_lockstep(
         &mut self,
         others: &mut [Box<dyn Agent>],

@@ -159,6 +159,14 @@ pub trait Agent: Send {
     ) -> Option<Result<Vec<TrainReport>, PluginError>> {
         None
     }
+    /// Whether [`Agent::train_lockstep`] shares work between the agents (each layer of all of
+    /// them one batched call), so that agents trained together cost less than apart. False (the
+    /// default) where it has no lockstep path or runs each agent's own computation side by side:
+    /// the caller then schedules the agents one at a time, which balances the threads better.
+    /// Either way each agent ends as it would trained alone.
+    fn lockstep_batches(&self) -> bool {
+        false
+    }
 }
 
 /// A learner's configuration: plain configuration, shared by every cell and thread. See the
