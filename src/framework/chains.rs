@@ -20,13 +20,13 @@ struct Board {
 }
 
 impl Board {
-    /// The free chain with the most units left, marked busy.
-    fn pick(&mut self, len: usize) -> Option<usize> {
+    /// The free chain with the most units left, marked busy, and its next unit.
+    fn pick(&mut self, len: usize) -> Option<(usize, usize)> {
         let c = (0..self.done.len())
             .filter(|&c| !self.busy[c] && !self.failed[c] && self.done[c] < len)
             .min_by_key(|&c| self.done[c])?;
         self.busy[c] = true;
-        Some(c)
+        Some((c, self.done[c] + 1))
     }
 }
 
@@ -57,11 +57,10 @@ where
     rayon::scope(|scope| {
         for _ in 0..threads {
             scope.spawn(|_| loop {
-                let Some(c) = board_lock().pick(len) else {
+                let Some((c, u)) = board_lock().pick(len) else {
                     // Every chain left is held by a thread, which goes on with it.
                     return;
                 };
-                let u = board_lock().done[c] + 1;
                 let ok = {
                     let mut slot = slots[c].lock().unwrap_or_else(|p| p.into_inner());
                     match unit(&mut *slot.0, u) {
@@ -138,15 +137,41 @@ mod tests {
     /// The pick: free chains only, the one with the fewest units done (most left) first.
     #[test]
     fn the_chain_with_most_units_left_goes_first() {
-        let board = Mutex::new(Board {
+        let mut b = Board {
             done: vec![0, 1, 0, 2],
             busy: vec![false, false, true, false],
             failed: vec![false; 4],
-        });
-        let mut b = board.lock().expect("unpoisoned");
+        };
         // Chain 2 is held, chain 3 is done: chain 0 (none done) before chain 1 (one done).
-        assert_eq!(b.pick(2), Some(0));
-        assert_eq!(b.pick(2), Some(1));
+        assert_eq!(b.pick(2), Some((0, 1)));
+        assert_eq!(b.pick(2), Some((1, 2)));
         assert_eq!(b.pick(2), None);
+    }
+
+    /// Five chains of two equal units on two threads, in unit-time steps (both threads finish
+    /// a unit, then both pick): ten units in five steps, none idle. Lowest chain first
+    /// regardless of units left would run a chain's second unit before the fifth chain's first
+    /// and leave that chain's second unit alone in a sixth step.
+    #[test]
+    fn five_chains_of_two_units_take_five_steps_on_two_threads() {
+        let mut b = Board {
+            done: vec![0; 5],
+            busy: vec![false; 5],
+            failed: vec![false; 5],
+        };
+        let mut steps = 0;
+        loop {
+            let held: Vec<(usize, usize)> = (0..2).filter_map(|_| b.pick(2)).collect();
+            if held.is_empty() {
+                break;
+            }
+            steps += 1;
+            for (c, u) in held {
+                b.busy[c] = false;
+                b.done[c] = u;
+            }
+        }
+        assert_eq!(steps, 5);
+        assert_eq!(b.done, vec![2; 5]);
     }
 }
