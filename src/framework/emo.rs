@@ -22,6 +22,7 @@
 //! Every random draw comes from seeds derived from the cell seed, task and generation, so a run
 //! is reproducible whatever the thread schedule.
 
+use super::meter::Meter;
 use super::population::PerformanceBuffer;
 use super::selection::{self, History, Selection};
 use crate::results::reference::front_metrics;
@@ -202,12 +203,13 @@ type TaskMeta = (Vec<f64>, usize);
 type Snapshot = (Box<dyn Agent>, PolicyEval);
 
 /// What the tasks of one training call share: the generation (0: warm-up), the iterations
-/// each task trains and the cell seed.
+/// each task trains, the cell seed and the cell's progress meter.
 #[derive(Clone, Copy)]
-struct Round {
+struct Round<'a> {
     generation: usize,
     iters: usize,
     seed: u64,
+    meter: &'a Meter,
 }
 
 /// Trains each task of `tasks` for `iters` iterations on its own environments and evaluates
@@ -224,7 +226,7 @@ struct Round {
 fn train_tasks(
     hooks: &dyn EmoHooks,
     tasks: Vec<Task>,
-    round: Round,
+    round: Round<'_>,
 ) -> Result<Vec<Trained>, EmoError> {
     let batches = tasks.first().is_some_and(|t| t.0.lockstep_batches());
     let per = if batches {
@@ -246,7 +248,7 @@ fn train_tasks(
     })?;
     let mut out = Vec::new();
     for g in groups {
-        out.extend(g.finish(hooks, round.generation)?);
+        out.extend(g.finish(hooks, round)?);
     }
     Ok(out)
 }
@@ -267,7 +269,7 @@ struct Group {
 }
 
 impl Group {
-    fn new(hooks: &dyn EmoHooks, tasks: Vec<Task>, round: Round) -> Group {
+    fn new(hooks: &dyn EmoHooks, tasks: Vec<Task>, round: Round<'_>) -> Group {
         let envs: Vec<VecEnv> = tasks
             .iter()
             .map(|(a, _, task)| hooks.train_envs(a.as_ref(), round.generation, *task))
@@ -287,13 +289,22 @@ impl Group {
     }
 
     /// Iteration `it` (from 1) of every task of the group, then the evaluation of a snapshot
-    /// of each, or after the last iteration each task's final evaluation.
-    fn iterate(&mut self, hooks: &dyn EmoHooks, round: Round, it: usize) -> Result<(), EmoError> {
+    /// of each, or after the last iteration each task's final evaluation; the meter counts
+    /// the steps of both.
+    fn iterate(
+        &mut self,
+        hooks: &dyn EmoHooks,
+        round: Round<'_>,
+        it: usize,
+    ) -> Result<(), EmoError> {
         let Round {
             generation,
             iters,
             seed,
+            meter,
         } = round;
+        let trained = |envs: &[VecEnv]| envs.iter().map(VecEnv::steps).sum::<u64>();
+        let before = trained(&self.envs);
         let finite = |eval: &PolicyEval| eval.objectives.iter().all(|x| x.is_finite());
         let together = match self.agents.split_first_mut() {
             Some((first, rest)) => first.train_lockstep(rest, &mut self.envs, 1),
@@ -311,8 +322,9 @@ impl Group {
                     .collect::<Result<Vec<()>, _>>()?;
             }
         }
+        meter.add(hooks, trained(&self.envs) - before);
         if it >= iters {
-            self.finals = Some(self.final_evals(hooks));
+            self.finals = Some(self.final_evals(hooks, meter));
             return Ok(());
         }
         let evals: Vec<Result<Snapshot, EmoError>> = self
@@ -323,6 +335,7 @@ impl Group {
                 let stream = (generation as u64) << 40 | (*task as u64) << 20 | it as u64;
                 let mut copy = agent.snapshot(derive_seed(seed, "snapshot", stream))?;
                 let eval = hooks.evaluate(copy.as_mut());
+                meter.add(hooks, eval.steps);
                 Ok((copy, eval))
             })
             .collect();
@@ -337,18 +350,23 @@ impl Group {
         Ok(())
     }
 
-    fn final_evals(&mut self, hooks: &dyn EmoHooks) -> Vec<PolicyEval> {
+    fn final_evals(&mut self, hooks: &dyn EmoHooks, meter: &Meter) -> Vec<PolicyEval> {
         self.agents
             .par_iter_mut()
-            .map(|a| hooks.evaluate(a.as_mut()))
+            .map(|a| {
+                let eval = hooks.evaluate(a.as_mut());
+                meter.add(hooks, eval.steps);
+                eval
+            })
             .collect()
     }
 
     /// The trained tasks, each with its final evaluation.
-    fn finish(mut self, hooks: &dyn EmoHooks, generation: usize) -> Result<Vec<Trained>, EmoError> {
+    fn finish(mut self, hooks: &dyn EmoHooks, round: Round<'_>) -> Result<Vec<Trained>, EmoError> {
+        let generation = round.generation;
         let finals = match self.finals.take() {
             Some(f) => f,
-            None => self.final_evals(hooks),
+            None => self.final_evals(hooks, round.meter),
         };
         let Group {
             agents,
@@ -420,6 +438,7 @@ struct Ctx<'a> {
     hooks: &'a dyn EmoHooks,
     weights: Vec<Vec<f64>>,
     start: Instant,
+    meter: Meter,
 }
 
 /// Runs the framework for `m` objectives with the cell seed `seed`.
@@ -435,6 +454,7 @@ pub fn run(
         hooks,
         weights: pareto::even_weights(s.tasks.max(1), m),
         start: Instant::now(),
+        meter: Meter::new(),
     };
     // 1. Warm-up.
     let (warm, mut history, mut env_steps) = ctx.warm_up()?;
@@ -460,12 +480,15 @@ pub fn run(
 
     // 2. Generations.
     for g in 1..=s.generations {
-        hooks.progress(format!(
-            "generation {g}/{}: EP {} policies, hypervolume {:.4e}",
-            s.generations,
-            archive.len(),
-            generations.last().map_or(0.0, |r| r.hypervolume)
-        ));
+        ctx.meter.stage(
+            hooks,
+            format!(
+                "generation {g}/{}: EP {} policies, hypervolume {:.4e}",
+                s.generations,
+                archive.len(),
+                generations.last().map_or(0.0, |r| r.hypervolume)
+            ),
+        );
         let tasks = ctx.select(&population, &history, &archive, &selection_reference);
         let offspring = ctx.train_offspring(g, &population, &tasks, &mut history)?;
         env_steps += offspring.iter().map(|t| t.steps).sum::<u64>();
@@ -507,18 +530,21 @@ impl Ctx<'_> {
     /// then gets a node every `iters_per_generation` iterations and at the end (PGMORL's
     /// `update_iter`). Returns the trained tasks, the history and the env steps spent.
     fn warm_up(&self) -> Result<(Vec<Trained>, History, u64), EmoError> {
-        let (s, hooks, weights) = (self.s, self.hooks, &self.weights);
+        let (s, hooks, weights, meter) = (self.s, self.hooks, &self.weights, &self.meter);
         let n = weights.len();
-        hooks.progress(format!(
-            "warm-up: {n} tasks x {} iterations",
-            s.warmup_iters
-        ));
+        meter.stage(
+            hooks,
+            format!("warm-up: {n} tasks x {} iterations", s.warmup_iters),
+        );
         let predicting = s.selection == Selection::Prediction;
         let fresh: Vec<Result<(Task, Option<PolicyEval>), EmoError>> = (0..n)
             .into_par_iter()
             .map(|i| {
                 let mut agent = hooks.new_agent(&weights[i], i)?;
                 let eval = predicting.then(|| hooks.evaluate(agent.as_mut()));
+                if let Some(e) = &eval {
+                    meter.add(hooks, e.steps);
+                }
                 Ok(((agent, weights[i].clone(), i), eval))
             })
             .collect();
@@ -534,6 +560,7 @@ impl Ctx<'_> {
                 generation: 0,
                 iters: s.warmup_iters,
                 seed: self.seed,
+                meter,
             },
         )?;
         let mut history = History::default();
@@ -631,6 +658,7 @@ impl Ctx<'_> {
                     generation: g,
                     iters: k,
                     seed: self.seed,
+                    meter: &self.meter,
                 },
             )?;
             trained.extend(index.into_iter().zip(done));
@@ -825,6 +853,24 @@ mod tests {
         fn progress(&self, _: String) {}
     }
 
+    /// [`Hooks`] that keep every progress line.
+    struct Recording(Hooks, Mutex<Vec<String>>);
+
+    impl EmoHooks for Recording {
+        fn new_agent(&self, weight: &[f64], task: usize) -> Result<Box<dyn Agent>, PluginError> {
+            self.0.new_agent(weight, task)
+        }
+        fn train_envs(&self, agent: &dyn Agent, generation: usize, task: usize) -> VecEnv {
+            self.0.train_envs(agent, generation, task)
+        }
+        fn evaluate(&self, agent: &mut dyn Agent) -> PolicyEval {
+            self.0.evaluate(agent)
+        }
+        fn progress(&self, msg: String) {
+            self.1.lock().expect("not poisoned").push(msg);
+        }
+    }
+
     /// A factory of the tiny two-objective test environment.
     fn pendulum() -> EnvFactory {
         Arc::new(|| Box::new(mecbench_sdk::mo::Pendulum::new(true)) as Box<dyn mecbench_sdk::MoEnv>)
@@ -866,6 +912,29 @@ mod tests {
         assert_eq!(out.generations[0].population, 1);
         // One evaluation per iteration: 3 steps.
         assert_eq!(out.generations[0].env_steps, 3);
+    }
+
+    #[test]
+    fn the_progress_line_counts_the_cells_env_steps_and_their_rate() {
+        let hooks = Recording(Hooks(pendulum()), Mutex::new(Vec::new()));
+        let out = run(&settings(3, 2, 2), 2, 1, &hooks).expect("runs");
+        // One evaluation step after each iteration: 3 tasks x (2 warm-up + 2 x 1) iterations.
+        assert_eq!(out.env_steps, 12);
+        let lines = hooks.1.lock().expect("not poisoned").clone();
+        let steps = |l: &String| -> Option<u64> {
+            let (_, tail) = l.rsplit_once("; ")?;
+            tail.split(' ').next()?.parse().ok()
+        };
+        assert!(
+            lines.iter().all(|l| l.ends_with(" env steps/s")),
+            "{lines:?}"
+        );
+        assert!(lines[0].starts_with("warm-up: 3 tasks x 2 iterations; 0 env steps, "));
+        assert!(lines.iter().any(|l| l.starts_with("generation 2/2: EP ")));
+        // The line's count reaches the run's env steps, one step per evaluation at a time.
+        assert_eq!(lines.iter().filter_map(steps).max(), Some(12));
+        let counts: std::collections::BTreeSet<u64> = lines.iter().filter_map(steps).collect();
+        assert_eq!(counts, (0..=12).collect());
     }
 
     #[test]

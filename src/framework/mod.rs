@@ -8,6 +8,7 @@
 
 mod chains;
 pub mod emo;
+mod meter;
 pub mod population;
 pub mod selection;
 

@@ -84,6 +84,7 @@ fn train_single(
     let mut venv = VecEnv::new(&factory, agent.num_envs(), cell.train_seed(0));
     let iters = cell.iterations;
     let mut curve = Vec::with_capacity(iters);
+    let start = std::time::Instant::now();
     for it in 0..iters {
         let rep = agent.train(&mut venv, 1)?;
         let w = agent.weight().to_vec();
@@ -93,11 +94,13 @@ fn train_single(
         });
         curve.push(mean);
         bar.set_message(format!(
-            "{} seed {}: iteration {}/{iters}, training return {}",
+            "{} seed {}: iteration {}/{iters}, training return {}; {} env steps, {:.0} env steps/s",
             cell.method.name,
             cell.seed,
             it + 1,
-            mean.map_or("-".into(), |m| format!("{m:.2}"))
+            mean.map_or("-".into(), |m| format!("{m:.2}")),
+            venv.steps(),
+            venv.steps() as f64 / start.elapsed().as_secs_f64().max(1e-9)
         ));
     }
     let after = evaluate_agent(suite, cell, agent.as_mut());

@@ -1,0 +1,65 @@
+//! [`Meter`]: a framework cell's live progress line, the stage it is in (warm-up, generation
+//! g of G) and its env steps so far and per second, updated after every iteration of every task.
+
+use super::emo::EmoHooks;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Counts a framework cell's env steps (training and evaluation) as its tasks take them, and
+/// sends the progress line through [`EmoHooks::progress`]. Only the line reads it: the run's
+/// records count their steps on their own, so the meter changes no result.
+pub(crate) struct Meter {
+    start: Instant,
+    steps: AtomicU64,
+    stage: Mutex<String>,
+}
+
+impl Meter {
+    /// A meter at zero steps, its clock started now.
+    pub(crate) fn new() -> Meter {
+        Meter {
+            start: Instant::now(),
+            steps: AtomicU64::new(0),
+            stage: Mutex::new(String::new()),
+        }
+    }
+
+    /// Enters the stage `stage` (e.g. "generation 2/6: EP 7 policies, ...") and shows the line.
+    pub(crate) fn stage(&self, hooks: &dyn EmoHooks, stage: String) {
+        if let Ok(mut s) = self.stage.lock() {
+            *s = stage;
+        }
+        self.show(hooks, self.steps.load(Ordering::Relaxed));
+    }
+
+    /// Adds `steps` env steps and shows the line.
+    pub(crate) fn add(&self, hooks: &dyn EmoHooks, steps: u64) {
+        let total = self.steps.fetch_add(steps, Ordering::Relaxed) + steps;
+        self.show(hooks, total);
+    }
+
+    fn show(&self, hooks: &dyn EmoHooks, steps: u64) {
+        let stage = self.stage.lock().map(|s| s.clone()).unwrap_or_default();
+        hooks.progress(line(&stage, steps, self.start.elapsed().as_secs_f64()));
+    }
+}
+
+/// The progress line of a cell at `stage` after `steps` env steps in `seconds`.
+fn line(stage: &str, steps: u64, seconds: f64) -> String {
+    let rate = steps as f64 / seconds.max(1e-9);
+    format!("{stage}; {steps} env steps, {rate:.0} env steps/s")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_line_gives_the_steps_and_their_rate() {
+        assert_eq!(
+            line("generation 2/6", 236_740, 4.0),
+            "generation 2/6; 236740 env steps, 59185 env steps/s"
+        );
+    }
+}
