@@ -33,7 +33,6 @@ use mecbench_sdk::{derive_seed, Agent, PluginError, VecEnv};
 use rayon::prelude::*;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
 use thiserror::Error;
 
 /// Why a framework run failed.
@@ -289,8 +288,8 @@ impl Group {
     }
 
     /// Iteration `it` (from 1) of every task of the group, then the evaluation of a snapshot
-    /// of each, or after the last iteration each task's final evaluation; the meter counts
-    /// the steps of both.
+    /// of each, or after the last iteration each task's final evaluation; then the meter
+    /// counts the steps of both, once for the whole unit.
     fn iterate(
         &mut self,
         hooks: &dyn EmoHooks,
@@ -322,9 +321,11 @@ impl Group {
                     .collect::<Result<Vec<()>, _>>()?;
             }
         }
-        meter.add(hooks, trained(&self.envs) - before);
+        let mut steps = trained(&self.envs) - before;
         if it >= iters {
-            self.finals = Some(self.final_evals(hooks, meter));
+            let finals = self.final_evals(hooks);
+            meter.add(hooks, steps + finals.iter().map(|e| e.steps).sum::<u64>());
+            self.finals = Some(finals);
             return Ok(());
         }
         let evals: Vec<Result<Snapshot, EmoError>> = self
@@ -335,29 +336,26 @@ impl Group {
                 let stream = (generation as u64) << 40 | (*task as u64) << 20 | it as u64;
                 let mut copy = agent.snapshot(derive_seed(seed, "snapshot", stream))?;
                 let eval = hooks.evaluate(copy.as_mut());
-                meter.add(hooks, eval.steps);
                 Ok((copy, eval))
             })
             .collect();
         for (k, r) in evals.into_iter().enumerate() {
             let (copy, eval) = r?;
+            steps += eval.steps;
             self.eval_steps[k] += eval.steps;
             self.checkpoints[k].push(eval.objectives.clone());
             if finite(&eval) && keep_undominated(&mut self.intermediate[k], &eval.objectives) {
                 self.intermediate[k].push((Arc::new(Mutex::new(copy)), eval));
             }
         }
+        meter.add(hooks, steps);
         Ok(())
     }
 
-    fn final_evals(&mut self, hooks: &dyn EmoHooks, meter: &Meter) -> Vec<PolicyEval> {
+    fn final_evals(&mut self, hooks: &dyn EmoHooks) -> Vec<PolicyEval> {
         self.agents
             .par_iter_mut()
-            .map(|a| {
-                let eval = hooks.evaluate(a.as_mut());
-                meter.add(hooks, eval.steps);
-                eval
-            })
+            .map(|a| hooks.evaluate(a.as_mut()))
             .collect()
     }
 
@@ -366,7 +364,11 @@ impl Group {
         let generation = round.generation;
         let finals = match self.finals.take() {
             Some(f) => f,
-            None => self.final_evals(hooks, round.meter),
+            None => {
+                let finals = self.final_evals(hooks);
+                round.meter.add(hooks, finals.iter().map(|e| e.steps).sum());
+                finals
+            }
         };
         let Group {
             agents,
@@ -437,7 +439,6 @@ struct Ctx<'a> {
     seed: u64,
     hooks: &'a dyn EmoHooks,
     weights: Vec<Vec<f64>>,
-    start: Instant,
     meter: Meter,
 }
 
@@ -453,7 +454,6 @@ pub fn run(
         seed,
         hooks,
         weights: pareto::even_weights(s.tasks.max(1), m),
-        start: Instant::now(),
         meter: Meter::new(),
     };
     // 1. Warm-up.
@@ -699,7 +699,7 @@ impl Ctx<'_> {
             sparsity,
             population,
             env_steps: steps,
-            wall_s: self.start.elapsed().as_secs_f64(),
+            wall_s: self.meter.elapsed_s(),
             tasks: tasks
                 .iter()
                 .map(|t| TaskRecord {

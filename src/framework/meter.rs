@@ -7,8 +7,9 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 /// Counts a framework cell's env steps (training and evaluation) as its tasks take them, and
-/// sends the progress line through [`EmoHooks::progress`]. Only the line reads it: the run's
-/// records count their steps on their own, so the meter changes no result.
+/// sends the progress line through [`EmoHooks::progress`]. Its clock is the run's (the
+/// generation records' `wall_s`); its count only feeds the line: the records count their steps
+/// on their own, so the meter changes no result.
 pub(crate) struct Meter {
     start: Instant,
     steps: AtomicU64,
@@ -33,6 +34,11 @@ impl Meter {
         self.show(hooks, self.steps.load(Ordering::Relaxed));
     }
 
+    /// Seconds since the meter started (the cell's run).
+    pub(crate) fn elapsed_s(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
     /// Adds `steps` env steps and shows the line.
     pub(crate) fn add(&self, hooks: &dyn EmoHooks, steps: u64) {
         let total = self.steps.fetch_add(steps, Ordering::Relaxed) + steps;
@@ -41,7 +47,7 @@ impl Meter {
 
     fn show(&self, hooks: &dyn EmoHooks, steps: u64) {
         let stage = self.stage.lock().map(|s| s.clone()).unwrap_or_default();
-        hooks.progress(line(&stage, steps, self.start.elapsed().as_secs_f64()));
+        hooks.progress(line(&stage, steps, self.elapsed_s()));
     }
 }
 
