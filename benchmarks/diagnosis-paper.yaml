@@ -1,7 +1,7 @@
 # The paper-environment cells of benchmarks/diagnosis.yaml: single-weight PPO at w = (1, 0),
 # defaults, 489 iterations of 2,048 steps (about 1M env steps), FCFS, `preset: paper`, seeds 1
 # and 2, against the greedy circle (r = 300 m) and the 10 m/s tour. The deterministic policy's
-# f1, f2, tasks completed and penalised slots over 5 evaluation episodes. docs/design.md, "Why
+# f1, f2, tasks completed and penalised slots over 5 evaluation episodes. docs/studies/learners-stall.md, "Why
 # the learners stall on UAV-MEC (measured)".
 #
 # Run: nice -n 19 ./target/release/bench run benchmarks/diagnosis-paper.yaml --jobs 2

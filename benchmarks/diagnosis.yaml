@@ -1,4 +1,4 @@
-# Why the learners stall on the paper's UAV-MEC environment (docs/design.md, "Why the learners
+# Why the learners stall on the paper's UAV-MEC environment (docs/studies/learners-stall.md, "Why the learners
 # stall on UAV-MEC (measured)"): single-weight PPO at w = (1, 0) (delay only), defaults
 # (2,048 steps per iteration, 489 iterations, 1,004,472 env steps with the evaluations), FCFS,
 # on the paper's environment with each departure of env-model.md section 4 alone, and with

@@ -1,4 +1,4 @@
-# The smaller budgets of the study in docs/design.md, "Learned fronts that reach the fast
+# The smaller budgets of the study in docs/studies/fronts-fast-end.md, "Learned fronts that reach the fast
 # end": EMO-PPO-SA (selection `emodrl` and `prediction`) and EMO-TDL-SA on
 # `preset: learnable`, seeds 1 to 3, at 35, 50, 100 and 200 iterations (of 2,048 steps) per
 # cell (N_p = 5 tasks; M_w = 1, 4, 8, 16 warm-up iterations and G = 6 generations of 1, 1, 2, 4

@@ -7,7 +7,7 @@
 # - EMO-PPO-SA gd tour warm: fronts.yaml's `gd tour` with a warm start from the heuristic: the
 #   policy's initial mean action is the tour-order heuristic's constant action (a1 = -1, the
 #   next GD of the tour; a2 = 0, 20.1 m/s; a3 = -0.8, one GD uploads), `init_action_mean`.
-# docs/design.md, "Learned fronts that reach the fast end", has their numbers. About 29 minutes
+# docs/studies/fronts-fast-end.md, "Learned fronts that reach the fast end", has their numbers. About 29 minutes
 # on 2 cores: the sum of its cells' wall times as measured (2 cells side by side), halved; it
 # was not run as one suite.
 #

@@ -18,9 +18,9 @@
 #   and (0, 1) train 30 iterations per generation instead of 10: 740 iterations per cell).
 # The other levers measured at this budget (`extreme_iters` on the velocity action, the `oldest`
 # rank, TDL and the prediction selection under gd-speed) are benchmarks/fronts-levers.yaml.
-# The study these come from, with its numbers, is docs/design.md, "Learned fronts that reach
+# The study these come from, with its numbers, is docs/studies/fronts-fast-end.md, "Learned fronts that reach
 # the fast end"; benchmarks/fronts-budgets.yaml holds its smaller budgets.
-# Time: measured alone on 2 cores in docs/design.md (the suite with every lever took 37.5 min,
+# Time: measured alone on 2 cores in docs/studies/fronts-fast-end.md (the suite with every lever took 37.5 min,
 # which is why the levers moved to fronts-levers.yaml).
 #
 # Run: ./target/release/bench run benchmarks/fronts.yaml

@@ -10,7 +10,7 @@
 #   below the paper's G = 500, M_w = 60, N_p = 10; performance buffer of 10 bins x 2 (the
 #   harness's default is 20 x 2); 3 evaluation episodes per policy;
 # - `EMO-TDL-SA scaled` is TDL with `mean_target: scaled`, the one departure from the paper's
-#   eq. 28 (docs/design.md, "What TDL does on UAV-MEC"); `EMO-TDL-SA` is the paper's TDL.
+#   eq. 28 (docs/studies/tdl-on-uav-mec.md); `EMO-TDL-SA` is the paper's TDL.
 # 10 min 22 s alone on this 2-core machine (32 minutes while two other suites ran).
 #
 # Run: ./target/release/bench run benchmarks/learnable.yaml

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Tables and figures of the study in docs/design.md, "Learned fronts that reach the fast end".
+"""Tables and figures of the study in docs/studies/fronts-fast-end.md.
 
 Reads the runs.jsonl of a benchmarks/fronts.yaml run and of a benchmarks/fronts-budgets.yaml
 run, prints the Markdown tables the study quotes and writes its SVG figures (matplotlib) under

@@ -18,6 +18,9 @@ export MECBENCH_BROWSER_TEST=required
 # The Slurm test (tests/slurm.rs) installs and starts a one-node Slurm; it must run, not skip.
 export MECBENCH_SLURM_TEST=required
 cargo fmt --all -- --check
+# No import circle between the modules of a crate, nor between the crates (issue 35).
+python3 scripts/import-cycles.py --self-test
+python3 scripts/import-cycles.py
 cargo clippy --workspace --all-targets --release -- -D warnings
 # Every public item's docs build without a warning (broken links included).
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --release --quiet

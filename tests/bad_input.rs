@@ -148,3 +148,33 @@ fn validate_reports_the_same_errors() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("s.yaml:3:"));
 }
+
+#[test]
+fn an_unknown_backend_names_the_choices() {
+    let yaml = "name: t\nseeds: [1]\nmethods:\n  - name: a\n    learner: {kind: ppo, backend: gpu}\n    scheduler: {kind: fcfs}\n    weight: [0.5, 0.5]\n";
+    expect_error(
+        yaml,
+        &[
+            "suite.yaml:5:",
+            "methods[0].learner",
+            "gpu",
+            "auto",
+            "cpu",
+            "torch",
+        ],
+    );
+}
+
+#[test]
+fn the_cpu_backend_on_cuda_is_refused_with_its_place() {
+    let yaml = "name: t\nseeds: [1]\ndevice: cuda\nmethods:\n  - name: a\n    learner: {kind: sac, backend: cpu}\n    scheduler: {kind: fcfs}\n    weight: [0.5, 0.5]\n";
+    expect_error(
+        yaml,
+        &[
+            "suite.yaml:",
+            "methods[0].learner",
+            "backend",
+            "device: cuda",
+        ],
+    );
+}

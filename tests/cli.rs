@@ -146,6 +146,25 @@ fn list_with_an_unknown_kind_or_tag_is_bad_input() {
     );
 }
 
+/// A parameter its defaults leave out (`backend`, written only when not `auto`) is still listed,
+/// as a comment with its documentation.
+#[test]
+fn list_shows_the_parameters_left_out_of_the_defaults_as_comments() {
+    for tag in ["ppo", "tdl", "sac", "td3"] {
+        let o = bench(&["list", "learner", tag]);
+        assert!(o.status.success(), "{}", text(&o.stderr));
+        let s = text(&o.stdout);
+        let line = s
+            .lines()
+            .find(|l| l.trim_start().starts_with("# backend:"))
+            .unwrap_or_else(|| panic!("{tag}: no backend line in\n{s}"));
+        assert!(
+            line.contains("auto, cpu") && line.contains("torch"),
+            "{tag}: {line}"
+        );
+    }
+}
+
 /// The YAML block `bench list KIND TAG` prints for one plugin, indented by `indent` spaces.
 fn pasted(kind: &str, tag: &str, indent: usize) -> String {
     let o = bench(&["list", kind, tag]);

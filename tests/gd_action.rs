@@ -144,9 +144,9 @@ fn the_tour_rank_at_a1_minus_one_flies_the_tours_visiting_order() {
 /// uploads, k = round(0.1 N) = 1), and the tour's visiting order ([`tour_order`]) at the same
 /// speeds; each point's (f1, f2), the front's HV fraction of the feasible box and its lowest
 /// f1. Run: `cargo test --release --test gd_action -- --ignored
-/// --nocapture`; docs/design.md has its numbers.
+/// --nocapture`; docs/studies/fronts-fast-end.md has its numbers.
 #[test]
-#[ignore = "diagnostic: a few seconds; prints the fixed-action fronts of docs/design.md"]
+#[ignore = "diagnostic: a few seconds; prints the fixed-action fronts of docs/studies/fronts-fast-end.md"]
 fn fixed_action_fronts_diagnostic() {
     let speeds = [10.212_472, 12.0, 15.0, 20.0, 25.0, 30.0];
     for (rank, follow) in [

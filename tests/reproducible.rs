@@ -1,13 +1,13 @@
 //! The reproducible mode: a tiny suite of the four learners (PPO, TDL, SAC, TD3 on a small
 //! UAV-MEC instance) run by `bench run --reproducible` under each kernel path a CPU could make
 //! libtorch and MKL take (forced here by their variables), and with the fused paths' products
-//! by their portable build (a CPU without FMA3), gives the same records, bit for bit; the mode
-//! trains by the fused paths (the libtorch update, asked for, gives other bits);
+//! by their portable build (a CPU without FMA3: `--sse-lanes`), gives the same records, bit for
+//! bit; the mode trains by the CPU kernels (`backend: torch`, asked for, gives other bits);
 //! the mode is recorded in the run's provenance; a suite's `reproducible: true` is the same
 //! mode; the library refuses the mode when the process did not start in it.
 //!
 //! Outside the mode the records differ between some of these paths on every machine measured
-//! (docs/design.md, "Reproducible arithmetic"); that is not asserted here, since which paths
+//! (docs/studies/reproducible-arithmetic.md); that is not asserted here, since which paths
 //! differ depends on the CPU.
 
 mod common;
@@ -27,7 +27,9 @@ methods:
   - {name: td3, learner: {kind: td3, learning_starts: 20, steps_per_iter: 40, batch_size: 32, hidden: [64, 64]}, scheduler: {kind: sa}, weight: [0.5, 0.5]}
 ";
 
-/// The kernel and allocator variables a test run may inherit, cleared before each run's own.
+/// The kernel and allocator variables a test run may inherit, cleared before each run's own
+/// (and the two the project's kernels read before their choice became configuration, which
+/// must change nothing now).
 const CLEARED: [&str; 7] = [
     "ATEN_CPU_CAPABILITY",
     "MKL_CBWR",
@@ -71,19 +73,23 @@ fn arithmetic(out: &Path) -> mecbench::suite::arith::Arithmetic {
 #[test]
 fn the_reproducible_mode_gives_the_same_bits_on_every_kernel_path() {
     let (tmp, suite) = common::suite_in_tempdir(TINY);
-    let paths: &[&[(&str, &str)]] = &[
-        &[],
-        &[("ATEN_CPU_CAPABILITY", "avx512")],
-        &[("ATEN_CPU_CAPABILITY", "avx2")],
-        &[("ATEN_CPU_CAPABILITY", "default")],
-        &[("MKL_ENABLE_INSTRUCTIONS", "SSE4_2")],
-        &[("MKL_CBWR", "AUTO")],
-        &[("MECBENCH_EXACT_LANES", "1")],
+    type Path<'a> = (&'a [(&'a str, &'a str)], &'a [&'a str]);
+    let paths: &[Path] = &[
+        (&[], &[]),
+        (&[("ATEN_CPU_CAPABILITY", "avx512")], &[]),
+        (&[("ATEN_CPU_CAPABILITY", "avx2")], &[]),
+        (&[("ATEN_CPU_CAPABILITY", "default")], &[]),
+        (&[("MKL_ENABLE_INSTRUCTIONS", "SSE4_2")], &[]),
+        (&[("MKL_CBWR", "AUTO")], &[]),
+        (&[], &["--sse-lanes"]),
+        // The variables that once switched the project's kernels change nothing now.
+        (&[("MECBENCH_EXACT_LANES", "1")], &[]),
+        (&[("MECBENCH_CPU_UPDATE", "libtorch")], &[]),
     ];
     let first = run(
         &suite,
         &tmp.path().join("r0"),
-        paths[0],
+        paths[0].0,
         &["--reproducible"],
     );
     let methods: Vec<&str> = first.iter().filter_map(|r| r["method"].as_str()).collect();
@@ -101,13 +107,17 @@ fn the_reproducible_mode_gives_the_same_bits_on_every_kernel_path() {
     if std::env::consts::ARCH == "x86_64" {
         assert_eq!(a.aten_kernels.as_deref(), Some("default"));
     }
-    for (i, vars) in paths.iter().enumerate().skip(1) {
+    for (i, (vars, flags)) in paths.iter().enumerate().skip(1) {
         let out = tmp.path().join(format!("r{i}"));
-        let recs = run(&suite, &out, vars, &["--reproducible"]);
+        let mut extra = vec!["--reproducible"];
+        extra.extend_from_slice(flags);
+        let recs = run(&suite, &out, vars, &extra);
         for (x, y) in first.iter().zip(&recs) {
-            assert_eq!(x, y, "{vars:?}: {} differs", x["method"]);
+            assert_eq!(x, y, "{vars:?} {flags:?}: {} differs", x["method"]);
         }
-        assert!(arithmetic(&out).reproducible, "{vars:?}");
+        let a = arithmetic(&out);
+        assert!(a.reproducible, "{vars:?}");
+        assert_eq!(a.sse_lanes, flags.contains(&"--sse-lanes"));
     }
     // A suite's `reproducible: true` is the same mode, whatever the caller's kernel variables.
     let pinned = common::write_suite(
@@ -119,16 +129,19 @@ fn the_reproducible_mode_gives_the_same_bits_on_every_kernel_path() {
     let recs = run(&pinned, &out, &[("ATEN_CPU_CAPABILITY", "avx2")], &[]);
     assert_eq!(recs, first);
     assert!(arithmetic(&out).reproducible);
-    // The mode trains by the fused paths: libtorch's update, asked for, is another arithmetic
-    // (the same losses, other roundings), so every learner's records differ from the mode's.
-    let out = tmp.path().join("libtorch");
-    let recs = run(
-        &suite,
-        &out,
-        &[("MECBENCH_CPU_UPDATE", "libtorch")],
-        &["--reproducible"],
+    // The mode trains by the CPU kernels (`backend: auto`): libtorch's update, asked for by
+    // `backend: torch`, is another arithmetic (the same losses, other roundings), so every
+    // learner's records differ from the mode's, and record the backend in their `learner`.
+    let torch = common::write_suite(
+        tmp.path(),
+        "torch.yaml",
+        &TINY.replace("hidden: [64, 64]}", "hidden: [64, 64], backend: torch}"),
     );
+    let out = tmp.path().join("libtorch");
+    let recs = run(&torch, &out, &[], &["--reproducible"]);
     for (x, y) in first.iter().zip(&recs) {
+        assert_eq!(y["learner"]["backend"], "torch", "{y}");
+        assert!(x["learner"].get("backend").is_none(), "{x}");
         assert_eq!(x["status"], y["status"]);
         assert_ne!(
             x, y,
@@ -170,11 +183,8 @@ fn outside_the_mode_the_run_records_the_kernels_and_allocator_it_had() {
     // The fused paths' elementwise loops by their SSE build (natively the products stay
     // `matrixmultiply`'s): the same bits as the AVX build's.
     let sse = tmp.path().join("sse");
-    let vars = [
-        ("ATEN_CPU_CAPABILITY", "avx2"),
-        ("MECBENCH_EXACT_LANES", "1"),
-    ];
-    let recs = run(&suite, &sse, &vars, &[]);
+    let vars = [("ATEN_CPU_CAPABILITY", "avx2")];
+    let recs = run(&suite, &sse, &vars, &["--sse-lanes"]);
     assert_eq!(
         tuned, recs,
         "the SSE build of the elementwise loops changed a record"

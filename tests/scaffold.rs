@@ -1,13 +1,14 @@
-//! `bench new`: a scaffolded plugin crate builds and passes its test without libtorch, the
-//! harness it is linked into builds and lists it and runs its suite; bad names and existing
-//! crates or tags are refused with nothing changed.
+//! `bench new`: a scaffolded plugin crate (a scheduler, and a learner that trains, `--template
+//! reinforce`) builds and passes its tests without libtorch, the harness it is linked into
+//! builds and lists it and runs its suite; bad names, existing crates or tags and a template
+//! of another kind are refused with nothing changed.
 //!
-//! The build test copies the repository (the files git tracks) into a temporary folder and
-//! builds there in a target folder kept between runs (`target/tmp/scaffold-target`), so that
-//! only the workspace's own crates are compiled again. The copied harness is built in the dev
-//! profile: its workspace crates compile in about a third of the release time, and what it
-//! checks (the crate is linked, registered, listed and runs its suite) does not depend on the
-//! profile.
+//! The build test copies the repository (the files git tracks, and the new ones it does not
+//! ignore) into a temporary folder and builds there in a target folder kept between runs
+//! (`target/tmp/scaffold-target`), so that only the workspace's own crates are compiled again.
+//! The copied harness is built in the dev profile: its workspace crates compile in about a
+//! third of the release time, and what it checks (the crate is linked, registered, listed and
+//! runs its suite) does not depend on the profile.
 
 mod common;
 
@@ -20,10 +21,17 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// Copies the files git tracks in the repository into `to`.
+/// Copies the files git tracks in the repository, and the untracked ones it does not ignore (a
+/// crate not yet committed), into `to`.
 fn copy_tracked(to: &Path) {
     let o = Command::new("git")
-        .args(["ls-files", "-z"])
+        .args([
+            "ls-files",
+            "-z",
+            "--cached",
+            "--others",
+            "--exclude-standard",
+        ])
         .current_dir(root())
         .output()
         .expect("git ls-files");
@@ -81,8 +89,51 @@ fn cargo(dir: &Path, libtorch: &Path, args: &[&str]) -> Output {
         .expect("run cargo")
 }
 
+/// Asserts that `rel` in `repo` is the repository's file plus the lines `added`, nothing else
+/// changed.
+fn assert_only_added(repo: &Path, rel: &str, added: &[&str]) {
+    let new = std::fs::read_to_string(repo.join(rel)).expect("read");
+    let old = std::fs::read_to_string(root().join(rel)).expect("read");
+    assert_eq!(
+        new.lines().count(),
+        old.lines().count() + added.len(),
+        "{rel}"
+    );
+    for line in added {
+        assert!(new.lines().any(|l| l == *line), "{rel} lacks `{line}`");
+    }
+    let kept: Vec<&str> = new.lines().filter(|l| !added.contains(l)).collect();
+    assert_eq!(
+        kept,
+        old.lines().collect::<Vec<_>>(),
+        "{rel} changed beyond its new lines"
+    );
+}
+
+/// Asserts that `krate`'s dependency graph in `repo` has no torch-sys, and runs its tests with
+/// no libtorch anywhere; returns their output.
+fn tests_without_libtorch(repo: &Path, krate: &str) -> String {
+    let nowhere = Path::new("/nonexistent/libtorch");
+    let o = cargo(
+        repo,
+        nowhere,
+        &["tree", "--offline", "-p", krate, "--prefix", "none"],
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(
+        !text(&o.stdout).contains("torch-sys"),
+        "{}",
+        text(&o.stdout)
+    );
+    let o = cargo(repo, nowhere, &["test", "--offline", "-p", krate]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    text(&o.stdout)
+}
+
+/// One copy of the repository and one build of its harness for both scaffolds (the harness's
+/// workspace crates compile again for each copy's path).
 #[test]
-fn a_new_scheduler_builds_without_libtorch_and_the_harness_lists_and_runs_it() {
+fn new_crates_build_without_libtorch_and_the_harness_lists_and_runs_them() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let repo = tmp.path().join("repo");
     copy_tracked(&repo);
@@ -107,7 +158,7 @@ fn a_new_scheduler_builds_without_libtorch_and_the_harness_lists_and_runs_it() {
         );
     }
     // The lines added to each edited file, nothing else changed.
-    for (rel, added) in [
+    let added_by_demo = [
         (
             "Cargo.toml",
             &[
@@ -120,58 +171,91 @@ fn a_new_scheduler_builds_without_libtorch_and_the_harness_lists_and_runs_it() {
             "tests/registry.rs",
             &["    (PluginKind::Scheduler, \"demo\"),"][..],
         ),
-    ] {
-        let new = std::fs::read_to_string(repo.join(rel)).expect("read");
-        let old = std::fs::read_to_string(root().join(rel)).expect("read");
-        assert_eq!(
-            new.lines().count(),
-            old.lines().count() + added.len(),
-            "{rel}"
-        );
-        for line in added {
-            assert!(new.lines().any(|l| l == *line), "{rel} lacks `{line}`");
-        }
-        let kept: Vec<&str> = new.lines().filter(|l| !added.contains(l)).collect();
-        assert_eq!(
-            kept,
-            old.lines().collect::<Vec<_>>(),
-            "{rel} changed beyond its new lines"
-        );
+    ];
+    for (rel, added) in added_by_demo {
+        assert_only_added(&repo, rel, added);
     }
 
     // The crate alone, with no libtorch anywhere: its dependency graph has no torch-sys, and
     // it builds and passes its own test.
-    let nowhere = Path::new("/nonexistent/libtorch");
-    let o = cargo(
-        &repo,
-        nowhere,
-        &[
-            "tree",
-            "--offline",
-            "-p",
-            "mecbench-demo",
-            "--prefix",
-            "none",
-        ],
-    );
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    assert!(
-        !text(&o.stdout).contains("torch-sys"),
-        "{}",
-        text(&o.stdout)
-    );
-    let o = cargo(
-        &repo,
-        nowhere,
-        &["test", "--offline", "-p", "mecbench-demo"],
-    );
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    let tests = text(&o.stdout);
+    let tests = tests_without_libtorch(&repo, "mecbench-demo");
     assert!(
         tests.contains("test tests::orders_by_arrival_and_costs_what_the_hand_computes ... ok")
             && tests.contains("test result: ok. 1 passed"),
         "{tests}"
     );
+
+    // A learner that trains, in the same copy: `--template reinforce`.
+    let o = bench(&[
+        "new",
+        "learner",
+        "rl-demo",
+        "--template",
+        "reinforce",
+        "--dir",
+        s(&repo),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let out = text(&o.stdout);
+    for line in [
+        "new learner `rl-demo` in crate mecbench-rl-demo (template reinforce):",
+        "  wrote  plugins/rl-demo/Cargo.toml",
+        "  wrote  plugins/rl-demo/src/lib.rs",
+        "  wrote  plugins/rl-demo/suite.yaml",
+        "  edited tests/registry.rs",
+    ] {
+        assert!(
+            out.contains(&format!("{line}\n")),
+            "`{line}` missing:\n{out}"
+        );
+    }
+    for (rel, added) in [
+        (
+            "Cargo.toml",
+            &[
+                "mecbench-rl-demo = { path = \"plugins/rl-demo\" }",
+                "mecbench-rl-demo.workspace = true",
+            ][..],
+        ),
+        ("src/plugins.rs", &["use mecbench_rl_demo as _;"][..]),
+        (
+            "tests/registry.rs",
+            &["    (PluginKind::Learner, \"rl-demo\"),"][..],
+        ),
+    ] {
+        let both: Vec<&str> = added_by_demo
+            .iter()
+            .find(|(r, _)| *r == rel)
+            .map_or(&[][..], |(_, a)| *a)
+            .iter()
+            .chain(added)
+            .copied()
+            .collect();
+        assert_only_added(&repo, rel, &both);
+    }
+    let manifest =
+        std::fs::read_to_string(repo.join("plugins/rl-demo/Cargo.toml")).expect("manifest");
+    for dep in ["mecbench-backend", "mecbench-kernels"] {
+        assert!(
+            manifest.contains(&format!("{dep}.workspace = true\n")),
+            "{manifest}"
+        );
+    }
+    // It trains to its stated optimum, without libtorch (plus its hand-worked returns, its
+    // gradient against finite differences, and save and load).
+    let tests = tests_without_libtorch(&repo, "mecbench-rl-demo");
+    for name in [
+        "learns_the_weighted_target_of_a_one_step_task",
+        "the_returns_by_hand",
+        "the_policy_gradient_matches_finite_differences",
+        "save_and_load_give_the_same_policy_and_a_child_takes_its_weight",
+    ] {
+        assert!(
+            tests.contains(&format!("test tests::{name} ... ok")),
+            "{tests}"
+        );
+    }
+    assert!(tests.contains("test result: ok. 4 passed"), "{tests}");
 
     // The copied harness, with libtorch: it links the crate, lists it and runs its suite.
     let libtorch = std::env::var_os("LIBTORCH")
@@ -217,6 +301,49 @@ fn a_new_scheduler_builds_without_libtorch_and_the_harness_lists_and_runs_it() {
         .collect();
     assert_eq!(objectives.len(), 4);
     assert_eq!(objectives[0..2], objectives[2..4]);
+
+    // The learner: listed with its defaults, its suite valid, and trained by the harness (a
+    // smaller network and batch than its suite's, since this harness is a debug build): one
+    // policy under a weight, and a front in the framework.
+    let o = run(&["list", "learner", "rl-demo"]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let listed = text(&o.stdout);
+    assert!(
+        listed.contains("learner:\n  kind: rl-demo\n  hidden: [64, 64] "),
+        "{listed}"
+    );
+    let o = run(&["validate", "plugins/rl-demo/suite.yaml", "--no-calibrate"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let quick = "name: rl-demo-quick\nseeds: [1]\nenv: {gds: 3, slots: 20}\n\
+        framework: {eval_episodes: 1, iterations: 3, tasks: 2, warmup_iters: 1, generations: 1, \
+        iters_per_generation: 1}\nmethods:\n\
+        - {name: rl-w55, learner: {kind: rl-demo, hidden: [8], steps_per_iter: 64}, \
+        scheduler: {kind: fcfs}, weight: [0.5, 0.5]}\n\
+        - {name: EMO-rl, learner: {kind: rl-demo, hidden: [8], steps_per_iter: 64}, \
+        scheduler: {kind: fcfs}}\n";
+    std::fs::write(repo.join("quick-rl.yaml"), quick).expect("write the suite");
+    let o = run(&["run", "quick-rl.yaml", "--out", "results/rl", "--quiet"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let runs = std::fs::read_to_string(repo.join("results/rl/runs.jsonl")).expect("runs");
+    let records: Vec<serde_json::Value> = runs
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
+    assert_eq!(records.len(), 2, "{runs}");
+    let of = |method: &str| {
+        records
+            .iter()
+            .find(|r| r["method"] == method)
+            .unwrap_or_else(|| panic!("no record of {method}: {runs}"))
+    };
+    // The single policy trained its 3 iterations; the framework's front has a member.
+    assert_eq!(of("rl-w55")["train_iterations"], 3, "{runs}");
+    assert!(
+        of("EMO-rl")["front"]
+            .as_array()
+            .is_some_and(|f| !f.is_empty()),
+        "{runs}"
+    );
 }
 
 #[test]
@@ -254,6 +381,11 @@ fn bad_names_and_existing_crates_or_tags_are_refused_and_nothing_changes() {
             vec!["new", "planner", "x"],
             "error: unknown plugin kind `planner`",
         ),
+        (
+            vec!["new", "scheduler", "x", "--template", "reinforce"],
+            "error: --template reinforce writes a learner, not a scheduler: `bench new learner \
+             x --template reinforce`, or `bench new scheduler x` for the scheduler skeleton",
+        ),
     ] {
         let mut args = args.clone();
         args.extend(["--dir", dir]);
@@ -283,7 +415,13 @@ fn a_write_that_fails_half_way_puts_everything_back() {
     mecbench::plugins::linked();
     let repo = small_repo();
     let before = snapshot(repo.path());
-    let scaffold = plan(repo.path(), PluginKind::Trajectory, "hover").expect("plan");
+    let scaffold = plan(
+        repo.path(),
+        PluginKind::Trajectory,
+        "hover",
+        mecbench::cli::new::Template::Heuristic,
+    )
+    .expect("plan");
     // The crate and Cargo.toml are written first; src/plugins.rs then cannot be, because a
     // folder stands where its temporary file goes.
     let blocker = repo.path().join("src/plugins.bench-new.tmp");

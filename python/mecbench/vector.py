@@ -39,7 +39,7 @@ class UavMecVectorEnv(VectorEnv):
     fixed jobs of 16 and the episodes that end are reset in copy order afterwards, so every
     number is the same whatever the thread count. More threads pay where cores are free; on a
     machine with more runnable processes than cores a step waits for its helpers to be
-    scheduled, and one thread is faster (docs/design.md, "The Python package").
+    scheduled, and one thread is faster (docs/studies/python-package.md).
     """
 
     metadata: dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}

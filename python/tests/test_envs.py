@@ -318,7 +318,7 @@ def test_step_errors():
 
 
 def test_feasible_box_and_hv_fraction_as_the_harness():
-    # docs/design.md, the acceptance run of benchmarks/learnable.yaml (preset learnable, SA,
+    # docs/studies/energy-floor.md, the acceptance run of benchmarks/learnable.yaml (preset learnable, SA,
     # 3 evaluation episodes): f1_box 231,231 task-s on seed 1, f2_box 107,995 J.
     box = mecbench.feasible_box(1, 3, preset="learnable", scheduler="sa")
     assert round(box[0]) == 231231 and round(box[1]) == 107995

@@ -192,6 +192,16 @@ pub fn defaults_yaml(p: &PluginInfo) -> String {
             None => out.push_str(&format!("{line}\n")),
         }
     }
+    // A parameter its defaults leave out (written only when set, so that the cells without it
+    // keep their hashes: a learner's `backend`, PPO's `init_action_mean`), as a comment.
+    for d in p
+        .params
+        .iter()
+        .filter(|d| !params.iter().any(|(k, _)| k == d.name))
+    {
+        let line = format!("  # {}:", d.name);
+        out.push_str(&format!("{line:<width$} # {}\n", d.doc));
+    }
     out
 }
 

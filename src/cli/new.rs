@@ -1,6 +1,6 @@
-//! `bench new KIND NAME`: scaffolds a plugin crate `plugins/NAME` (crate `mecbench-NAME`, tag
-//! `NAME`) with a working, documented skeleton, a unit test and a suite, and links it into the
-//! harness: `[workspace.dependencies]` and `[dependencies]` of the root `Cargo.toml` (and
+//! `bench new KIND NAME [--template T]`: scaffolds a plugin crate `plugins/NAME` (crate
+//! `mecbench-NAME`, tag `NAME`) with a working, documented skeleton, a unit test and a suite,
+//! and links it into the harness: `[workspace.dependencies]` and `[dependencies]` of the root `Cargo.toml` (and
 //! `members`, unless its glob already covers `plugins/NAME`), a `use` line in `src/plugins.rs`,
 //! and a line in the expected-plugin list of `tests/registry.rs`.
 //!
@@ -26,6 +26,34 @@ pub struct Args {
     /// The repository root: the folder of the workspace's Cargo.toml.
     #[arg(long, value_name = "DIR", default_value = ".")]
     pub dir: PathBuf,
+    /// The skeleton: `heuristic`, a fixed rule of the kind (the default), or, for a learner,
+    /// `reinforce`, a learner that trains (REINFORCE with a learned baseline, written over the
+    /// backend interface of mecbench-backend and run on the CPU kernels of mecbench-kernels, no
+    /// libtorch).
+    #[arg(long, value_enum, default_value_t = Template::Heuristic)]
+    pub template: Template,
+}
+
+/// Which skeleton `bench new` writes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Template {
+    /// A fixed rule: a scheduler, a trajectory, or a learner that never learns (the default).
+    #[default]
+    Heuristic,
+    /// A learner that trains: REINFORCE with a learned baseline, a Gaussian policy and a value
+    /// baseline, its update written over `mecbench_backend::ActorCritics` and run on
+    /// `mecbench-kernels`' CPU backend (learners only).
+    Reinforce,
+}
+
+impl Template {
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Template::Heuristic => "heuristic",
+            Template::Reinforce => "reinforce",
+        }
+    }
 }
 
 /// One file the scaffold writes: its path under the root and its whole new content.
@@ -44,6 +72,8 @@ pub struct FileWrite {
 pub struct Scaffold {
     /// The plugin's kind.
     pub kind: PluginKind,
+    /// The skeleton it is written from.
+    pub template: Template,
     /// Its tag (and folder name).
     pub name: String,
     /// The files, in the order they are written.
@@ -350,10 +380,21 @@ fn read(root: &Path, rel: &str) -> Result<String, BadInput> {
         .map_err(|e| BadInput::msg(format!("{}: cannot read: {e}", root.join(rel).display())))
 }
 
-/// Works out every file `bench new KIND NAME` writes under the repository root `root`, and
-/// checks that it can: the name is valid, the crate and tag are new, and the files to edit are
-/// the workspace's. Nothing is written.
-pub fn plan(root: &Path, kind: PluginKind, name: &str) -> Result<Scaffold, BadInput> {
+/// Works out every file `bench new KIND NAME --template TEMPLATE` writes under the repository
+/// root `root`, and checks that it can: the template is one of the kind's, the name is valid,
+/// the crate and tag are new, and the files to edit are the workspace's. Nothing is written.
+pub fn plan(
+    root: &Path,
+    kind: PluginKind,
+    name: &str,
+    template: Template,
+) -> Result<Scaffold, BadInput> {
+    if template == Template::Reinforce && kind != PluginKind::Learner {
+        return Err(BadInput::msg(format!(
+            "--template reinforce writes a learner, not a {kind}: `bench new learner {name} \
+             --template reinforce`, or `bench new {kind} {name}` for the {kind} skeleton"
+        )));
+    }
     check_name(name).map_err(BadInput::of)?;
     let cargo = read(root, "Cargo.toml").map_err(|e| {
         BadInput::msg(format!(
@@ -397,17 +438,17 @@ pub fn plan(root: &Path, kind: PluginKind, name: &str) -> Result<Scaffold, BadIn
     let mut files = vec![
         FileWrite {
             path: dir.join("Cargo.toml"),
-            content: crate_manifest(name),
+            content: fill(manifest_template(template), name),
             created: true,
         },
         FileWrite {
             path: dir.join("src/lib.rs"),
-            content: fill(lib_template(kind), name),
+            content: fill(lib_template(kind, template), name),
             created: true,
         },
         FileWrite {
             path: dir.join("suite.yaml"),
-            content: fill(suite_template(kind), name),
+            content: fill(suite_template(kind, template), name),
             created: true,
         },
         FileWrite {
@@ -435,6 +476,7 @@ pub fn plan(root: &Path, kind: PluginKind, name: &str) -> Result<Scaffold, BadIn
     }
     Ok(Scaffold {
         kind,
+        template,
         name: name.to_string(),
         files,
         notes,
@@ -485,10 +527,10 @@ pub fn apply(root: &Path, s: &Scaffold) -> Result<(), NewError> {
     result
 }
 
-/// `bench new KIND NAME [--dir DIR]`.
+/// `bench new KIND NAME [--dir DIR] [--template TEMPLATE]`.
 pub fn cmd(args: &Args) -> anyhow::Result<i32> {
     let kind = parse_kind(&args.kind)?;
-    let s = plan(&args.dir, kind, &args.name)?;
+    let s = plan(&args.dir, kind, &args.name, args.template)?;
     apply(&args.dir, &s).map_err(|e| anyhow::anyhow!("{e} (nothing was changed)"))?;
     print!("{}", report(&s));
     Ok(exit::OK)
@@ -497,8 +539,11 @@ pub fn cmd(args: &Args) -> anyhow::Result<i32> {
 /// What `bench new` prints after writing: the files and the next commands.
 pub fn report(s: &Scaffold) -> String {
     let mut out = format!(
-        "new {} `{}` in crate mecbench-{}:\n",
-        s.kind, s.name, s.name
+        "new {} `{}` in crate mecbench-{} (template {}):\n",
+        s.kind,
+        s.name,
+        s.name,
+        s.template.name()
     );
     for f in &s.files {
         let verb = if f.created { "wrote " } else { "edited" };
@@ -510,7 +555,7 @@ pub fn report(s: &Scaffold) -> String {
     out.push_str(&format!(
         "next:\n  cargo build --release\n  ./target/release/bench list {kind} {name}\n  \
          ./target/release/bench run plugins/{name}/suite.yaml\n  \
-         cargo test -p mecbench-{name}            # its unit test\n  \
+         cargo test -p mecbench-{name}            # its tests\n  \
          bash scripts/plugin-test.sh mecbench-{name}  # alone, without libtorch\n",
         kind = s.kind,
         name = s.name
@@ -525,29 +570,41 @@ fn fill(template: &str, name: &str) -> String {
         .replace("__Type__", &type_name(name))
 }
 
-fn crate_manifest(name: &str) -> String {
-    fill(include_str!("templates/manifest.toml"), name)
-}
-
 // The templates are files of their own (src/cli/templates/), each a working plugin crate once
 // `__NAME__`, `__Type__` and `__ident__` are filled in; tests/scaffold.rs builds and tests the
-// crate of every kind.
+// crate of every kind, and scripts/plugin-test.sh fills in and tests the reinforce template
+// (with sed, as `fill` does) without libtorch.
 
-/// The `src/lib.rs` template of a plugin of `kind`.
-fn lib_template(kind: PluginKind) -> &'static str {
-    match kind {
-        PluginKind::Scheduler => include_str!("templates/scheduler.rs"),
-        PluginKind::Trajectory => include_str!("templates/trajectory.rs"),
-        PluginKind::Learner => include_str!("templates/learner.rs"),
+/// The `Cargo.toml` template: the sdk, serde and typetag; the reinforce learner adds
+/// `mecbench-backend` (the interface its update is written over, and the loss heads),
+/// `mecbench-kernels` (the CPU backend) and `serde_json` (its saved parameters).
+fn manifest_template(template: Template) -> &'static str {
+    match template {
+        Template::Heuristic => include_str!("templates/manifest.toml"),
+        Template::Reinforce => include_str!("templates/reinforce.manifest.toml"),
+    }
+}
+
+/// The `src/lib.rs` template of a plugin of `kind` (`plan` has checked that `template` is one of
+/// the kind's).
+fn lib_template(kind: PluginKind, template: Template) -> &'static str {
+    match (kind, template) {
+        (PluginKind::Learner, Template::Reinforce) => include_str!("templates/reinforce.rs"),
+        (PluginKind::Scheduler, _) => include_str!("templates/scheduler.rs"),
+        (PluginKind::Trajectory, _) => include_str!("templates/trajectory.rs"),
+        (PluginKind::Learner, Template::Heuristic) => include_str!("templates/learner.rs"),
     }
 }
 
 /// The `suite.yaml` template of a plugin of `kind`.
-fn suite_template(kind: PluginKind) -> &'static str {
-    match kind {
-        PluginKind::Scheduler => include_str!("templates/scheduler.suite.yaml"),
-        PluginKind::Trajectory => include_str!("templates/trajectory.suite.yaml"),
-        PluginKind::Learner => include_str!("templates/learner.suite.yaml"),
+fn suite_template(kind: PluginKind, template: Template) -> &'static str {
+    match (kind, template) {
+        (PluginKind::Learner, Template::Reinforce) => {
+            include_str!("templates/reinforce.suite.yaml")
+        }
+        (PluginKind::Scheduler, _) => include_str!("templates/scheduler.suite.yaml"),
+        (PluginKind::Trajectory, _) => include_str!("templates/trajectory.suite.yaml"),
+        (PluginKind::Learner, Template::Heuristic) => include_str!("templates/learner.suite.yaml"),
     }
 }
 

@@ -47,6 +47,10 @@ pub struct Args {
     /// with ATEN_CPU_CAPABILITY=default MKL_CBWR=COMPATIBLE when they are not set). Slower.
     #[arg(long)]
     pub reproducible: bool,
+    /// The project's CPU kernels by their SSE builds (the elementwise loops 4 lanes wide, the
+    /// exact products without FMA3), not their AVX ones: the same bits, slower; for showing so.
+    #[arg(long)]
+    pub sse_lanes: bool,
 }
 
 /// `bench run`: exit 1 when a cell failed.
@@ -61,6 +65,7 @@ pub fn cmd(args: Args) -> anyhow::Result<i32> {
         shard,
         force,
         reproducible,
+        sse_lanes,
     } = args;
     let path = match (&suite, &out) {
         (Some(p), _) => p.clone(),
@@ -100,6 +105,7 @@ pub fn cmd(args: Args) -> anyhow::Result<i32> {
         shard,
         force,
         reproducible,
+        sse_lanes,
     };
     // The error's message once (its source is already in it); exit 2 when it was found before
     // any cell ran.

@@ -324,7 +324,7 @@ impl Group {
         let mut steps = trained(&self.envs) - before;
         if it >= iters {
             let finals = self.final_evals(hooks);
-            meter.add(hooks, steps + finals.iter().map(|e| e.steps).sum::<u64>());
+            hooks.progress(meter.add(steps + finals.iter().map(|e| e.steps).sum::<u64>()));
             self.finals = Some(finals);
             return Ok(());
         }
@@ -348,7 +348,7 @@ impl Group {
                 self.intermediate[k].push((Arc::new(Mutex::new(copy)), eval));
             }
         }
-        meter.add(hooks, steps);
+        hooks.progress(meter.add(steps));
         Ok(())
     }
 
@@ -366,7 +366,7 @@ impl Group {
             Some(f) => f,
             None => {
                 let finals = self.final_evals(hooks);
-                round.meter.add(hooks, finals.iter().map(|e| e.steps).sum());
+                hooks.progress(round.meter.add(finals.iter().map(|e| e.steps).sum()));
                 finals
             }
         };
@@ -480,15 +480,12 @@ pub fn run(
 
     // 2. Generations.
     for g in 1..=s.generations {
-        ctx.meter.stage(
-            hooks,
-            format!(
-                "generation {g}/{}: EP {} policies, hypervolume {:.4e}",
-                s.generations,
-                archive.len(),
-                generations.last().map_or(0.0, |r| r.hypervolume)
-            ),
-        );
+        hooks.progress(ctx.meter.stage(format!(
+            "generation {g}/{}: EP {} policies, hypervolume {:.4e}",
+            s.generations,
+            archive.len(),
+            generations.last().map_or(0.0, |r| r.hypervolume)
+        )));
         let tasks = ctx.select(&population, &history, &archive, &selection_reference);
         let offspring = ctx.train_offspring(g, &population, &tasks, &mut history)?;
         env_steps += offspring.iter().map(|t| t.steps).sum::<u64>();
@@ -532,10 +529,10 @@ impl Ctx<'_> {
     fn warm_up(&self) -> Result<(Vec<Trained>, History, u64), EmoError> {
         let (s, hooks, weights, meter) = (self.s, self.hooks, &self.weights, &self.meter);
         let n = weights.len();
-        meter.stage(
-            hooks,
-            format!("warm-up: {n} tasks x {} iterations", s.warmup_iters),
-        );
+        hooks.progress(meter.stage(format!(
+            "warm-up: {n} tasks x {} iterations",
+            s.warmup_iters
+        )));
         let predicting = s.selection == Selection::Prediction;
         let fresh: Vec<Result<(Task, Option<PolicyEval>), EmoError>> = (0..n)
             .into_par_iter()
@@ -543,7 +540,7 @@ impl Ctx<'_> {
                 let mut agent = hooks.new_agent(&weights[i], i)?;
                 let eval = predicting.then(|| hooks.evaluate(agent.as_mut()));
                 if let Some(e) = &eval {
-                    meter.add(hooks, e.steps);
+                    hooks.progress(meter.add(e.steps));
                 }
                 Ok(((agent, weights[i].clone(), i), eval))
             })

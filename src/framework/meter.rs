@@ -1,13 +1,13 @@
 //! [`Meter`]: a framework cell's live progress line, the stage it is in (warm-up, generation
 //! g of G) and its env steps so far and per second, updated after every iteration of every task.
 
-use super::emo::EmoHooks;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
 /// Counts a framework cell's env steps (training and evaluation) as its tasks take them, and
-/// sends the progress line through [`EmoHooks::progress`]. Its clock is the run's (the
+/// returns the progress line for the caller to send through
+/// [`EmoHooks::progress`](super::emo::EmoHooks::progress). Its clock is the run's (the
 /// generation records' `wall_s`); its count only feeds the line: the records count their steps
 /// on their own, so the meter changes no result.
 pub(crate) struct Meter {
@@ -26,12 +26,14 @@ impl Meter {
         }
     }
 
-    /// Enters the stage `stage` (e.g. "generation 2/6: EP 7 policies, ...") and shows the line.
-    pub(crate) fn stage(&self, hooks: &dyn EmoHooks, stage: String) {
+    /// Enters the stage `stage` (e.g. "generation 2/6: EP 7 policies, ...") and returns the
+    /// line.
+    #[must_use = "the progress line, to show"]
+    pub(crate) fn stage(&self, stage: String) -> String {
         if let Ok(mut s) = self.stage.lock() {
             *s = stage;
         }
-        self.show(hooks, self.steps.load(Ordering::Relaxed));
+        self.line_at(self.steps.load(Ordering::Relaxed))
     }
 
     /// Seconds since the meter started (the cell's run).
@@ -39,15 +41,17 @@ impl Meter {
         self.start.elapsed().as_secs_f64()
     }
 
-    /// Adds `steps` env steps and shows the line.
-    pub(crate) fn add(&self, hooks: &dyn EmoHooks, steps: u64) {
+    /// Adds `steps` env steps and returns the line.
+    #[must_use = "the progress line, to show"]
+    pub(crate) fn add(&self, steps: u64) -> String {
         let total = self.steps.fetch_add(steps, Ordering::Relaxed) + steps;
-        self.show(hooks, total);
+        self.line_at(total)
     }
 
-    fn show(&self, hooks: &dyn EmoHooks, steps: u64) {
+    /// The line at the current stage after `steps` env steps.
+    fn line_at(&self, steps: u64) -> String {
         let stage = self.stage.lock().map(|s| s.clone()).unwrap_or_default();
-        hooks.progress(line(&stage, steps, self.elapsed_s()));
+        line(&stage, steps, self.elapsed_s())
     }
 }
 

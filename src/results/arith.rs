@@ -149,6 +149,7 @@ pub fn arithmetic_now(jobs: usize) -> Arithmetic {
         jobs,
         kernel_env: env,
         allocator: std::env::var("GLIBC_TUNABLES").ok(),
+        sse_lanes: false,
     }
 }
 
@@ -185,13 +186,15 @@ mod tests {
     }
 
     #[test]
-    fn the_relu_kernel_follows_the_kernels_this_process_records() {
-        // nn::relu takes its mask path exactly where the provenance records libtorch's
-        // portable kernels (its rule read from the environment, this one from /proc/cpuinfo).
-        if std::env::consts::ARCH != "x86_64" {
+    fn the_kernels_by_default_are_exact_where_libtorchs_are_portable() {
+        // With no kernel variable set (and no run selecting them), the project's kernels take
+        // the exact products exactly where libtorch dispatches to its portable kernels: a CPU
+        // without AVX2 or FMA (its rule from /proc/cpuinfo, the kernels' from cpuid).
+        if std::env::consts::ARCH != "x86_64" || std::env::var_os("ATEN_CPU_CAPABILITY").is_some() {
             return;
         }
         let portable = arithmetic_now(1).aten_kernels.as_deref() == Some("default");
+        assert_eq!(mecbench_kernels::selected().exact, portable);
         assert_eq!(mecbench_nn::nn::portable_kernels(), portable);
     }
 

@@ -101,6 +101,10 @@ pub enum RunError {
             .join(" ")
     )]
     NotReproducible,
+    /// The CPU kernels this run needs are not those already in force in this process (a run
+    /// of another mode ran in it before).
+    #[error("{0}")]
+    Kernels(#[from] mecbench_kernels::KernelsFixed),
 }
 
 impl RunError {
@@ -137,12 +141,29 @@ pub struct RunOptions {
     /// Run in the reproducible mode (as the suite's `reproducible: true`): the process must
     /// have started with [`crate::suite::arith::REPRODUCIBLE_VARS`] set, or the run is refused.
     pub reproducible: bool,
+    /// The fused paths' elementwise loops and the exact products by their SSE (portable)
+    /// builds, not their AVX ones: the same bits, for showing so (`bench run --sse-lanes`).
+    pub sse_lanes: bool,
 }
 
 impl RunOptions {
     /// Whether `suite` runs in the reproducible mode under these options.
     pub fn reproducible_for(&self, suite: &Suite) -> bool {
         self.reproducible || suite.reproducible
+    }
+
+    /// The project's CPU kernels a run of `suite` takes: the exact products in the
+    /// reproducible mode (asked for, or in force in this process: libtorch then runs its
+    /// portable kernels), the SSE lanes with `sse_lanes`. Chosen here, from the run's
+    /// configuration; no kernel reads the environment.
+    pub fn kernels_for(&self, suite: &Suite) -> mecbench_kernels::Kernels {
+        let mode = self.reproducible_for(suite) || crate::results::arith::reproducible_in_force();
+        let k = mecbench_kernels::Kernels::for_run(mode);
+        if self.sse_lanes {
+            k.narrow()
+        } else {
+            k
+        }
     }
 }
 
@@ -194,6 +215,7 @@ pub fn run_writing(
     if opts.reproducible_for(suite) && !crate::results::arith::reproducible_in_force() {
         return Err(RunError::NotReproducible);
     }
+    mecbench_kernels::select(opts.kernels_for(suite))?;
     let dir = out_dir(suite, opts)?;
     let rd = ResultsDir::new(&dir);
     // Every check of the directory, and every write before the first cell, fails as bad input
@@ -297,9 +319,9 @@ fn write_suite(
     if write_resolved {
         let mut s = suite.clone();
         let mut p = provenance_now();
-        p.arithmetic = Some(crate::results::arith::arithmetic_now(pool::jobs_of(
-            opts.jobs,
-        )));
+        let mut a = crate::results::arith::arithmetic_now(pool::jobs_of(opts.jobs));
+        a.sse_lanes = opts.sse_lanes;
+        p.arithmetic = Some(a);
         s.provenance = Some(p);
         write_atomic(&rd.resolved(), s.to_resolved_yaml().as_bytes()).map_err(RunError::Out)?;
     }

@@ -10,19 +10,15 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// The environment variables that steer libtorch's and MKL's choice of CPU kernels, in the
-/// order the records show them, `MECBENCH_CPU_UPDATE` (`libtorch`: every learner's libtorch
-/// update instead of the fused one; README, "The fused update") and `MECBENCH_EXACT_LANES`
-/// (`1`: the reproducible mode's products by their portable build and the fused paths'
-/// elementwise loops by their SSE build, which give the same bits).
-pub const KERNEL_VARS: [&str; 8] = [
+/// order the records show them. The project's own kernels read none: a learner's `backend`
+/// and the run's mode choose them (`mecbench_kernels::select`).
+pub const KERNEL_VARS: [&str; 6] = [
     "ATEN_CPU_CAPABILITY",
     "MKL_CBWR",
     "MKL_ENABLE_INSTRUCTIONS",
     "MKL_DEBUG_CPU_TYPE",
     "MKL_NUM_THREADS",
     "OMP_NUM_THREADS",
-    "MECBENCH_CPU_UPDATE",
-    "MECBENCH_EXACT_LANES",
 ];
 
 /// The values the reproducible mode pins before libtorch starts: libtorch's portable (non-SIMD
@@ -38,7 +34,7 @@ pub const REPRODUCIBLE_VARS: [(&str, &str); 2] = [
 /// `mmap`, and freed heap memory is kept up to 1 GiB rather than handed back to the kernel. The
 /// default settings return libtorch's freed activations and gradients to the kernel after
 /// every update and fault them in again at the next one (`clear_page`, page faults: 10% of an
-/// off-policy cell's time, docs/design.md, "Arithmetic limit"). They change no value, only the
+/// off-policy cell's time, docs/studies/arithmetic-limit.md). They change no value, only the
 /// time: the records are the same bits with and without them.
 pub const ALLOCATOR_TUNABLES: &str =
     "glibc.malloc.mmap_threshold=33554432:glibc.malloc.trim_threshold=1073741824";
@@ -75,6 +71,10 @@ pub struct Arithmetic {
     /// a bit, so [`Arithmetic::differences`] does not compare them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub allocator: Option<String>,
+    /// The project's CPU kernels ran their SSE builds (`bench run --sse-lanes`), not their AVX
+    /// ones: the same bits, so [`Arithmetic::differences`] does not compare it.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub sse_lanes: bool,
 }
 
 impl Arithmetic {
@@ -82,7 +82,7 @@ impl Arithmetic {
     /// settings that can change a learned cell's bits. The job count does not (each cell runs
     /// on one thread, alone), nor, when both ran in the reproducible mode, the CPU and its
     /// vector flags: that mode pins the kernels that read them (shown by forcing each kernel
-    /// path on one machine, see docs/design.md; not by running on every CPU).
+    /// path on one machine, see docs/studies/reproducible-arithmetic.md; not by running on every CPU).
     pub fn differences(&self, run: &Arithmetic) -> Vec<String> {
         let mut out = Vec::new();
         let opt = |v: &Option<String>| v.clone().unwrap_or_else(|| "unknown".into());
@@ -167,6 +167,7 @@ mod tests {
             jobs: 2,
             kernel_env: BTreeMap::new(),
             allocator: None,
+            sse_lanes: false,
         }
     }
 

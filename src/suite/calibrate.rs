@@ -8,10 +8,10 @@
 //!
 //! The host's speed is not a constant of the machine type: the same binary on the same VM type
 //! ran 1.6-3x slower on one day than on another, and two agents at once run each at about 0.6
-//! of one alone (docs/design.md, "`bench validate --calibrate`"), so a rate recorded on one day
+//! of one alone (docs/studies/validate-calibrate.md), so a rate recorded on one day
 //! plans another day's run only through such a factor. The workload runs in the native kernel
-//! mode, and with the fused updates unless `MECBENCH_CPU_UPDATE=libtorch` is set (which the
-//! recorded native rates do not describe); the factor is applied to both modes' rates.
+//! mode, by each learner's default backend (`auto`: the CPU kernels); the factor is applied to
+//! both modes' rates.
 
 use crate::suite::limits::MACHINE_CORES;
 use crate::suite::rates::{rate, HostSpeed, RATE_WIDTH};
@@ -197,7 +197,7 @@ fn time_agent(kind: &str, seed: u64, barrier: &Barrier) -> Result<Vec<f64>, Cali
 /// Env steps per CPU second of `kind`'s reference workload on this host, or `None` for a
 /// learner without a recorded rate: [`MACHINE_CORES`] agents train at once, one a thread, as a
 /// suite's cells share the cores (two at once run each at about 0.6 of one alone on this VM:
-/// docs/design.md), and the rate is the median of their three timed iterations each.
+/// docs/studies/validate-calibrate.md), and the rate is the median of their three timed iterations each.
 pub fn measure_rate(kind: &str) -> Result<Option<f64>, CalibrationError> {
     if reference(kind).is_none() {
         return Ok(None);

@@ -135,7 +135,7 @@ pub struct FrameworkConfig {
     pub prediction: PredictionConfig,
     /// Iterations per generation of a task whose weight is a corner of the simplex (one
     /// objective only, w = (1, 0) or (0, 1)), instead of `iters_per_generation`: a lever of
-    /// the study in docs/design.md. Absent (the default, the paper's): every task trains
+    /// the study in docs/studies/fronts-fast-end.md. Absent (the default, the paper's): every task trains
     /// `iters_per_generation`.
     #[serde(
         default,

@@ -3,7 +3,7 @@
 //! estimates the training time of every cell ([`crate::suite::workload`]).
 //!
 //! The rates come from `cargo bench -p mecbench-learners --bench arith` on this 2-core machine
-//! (docs/design.md, "Arithmetic limit"): CPU time, UAV-MEC paper environment (N = 10 GDs,
+//! (docs/studies/arithmetic-limit.md): CPU time, UAV-MEC paper environment (N = 10 GDs,
 //! 25 observations), the learners' defaults at 64-64, in each kernel mode (native, and the
 //! reproducible mode of `reproducible: true`). Each learner has two rates per mode: an agent
 //! trained alone and one of a lockstep population ([`mecbench_sdk::Agent::train_lockstep`]: of
@@ -29,7 +29,7 @@ pub struct Rate {
     /// agents, of three off-policy ones.
     pub lockstep: f64,
     /// The fraction of a step's time that is arithmetic at this core's GEMM rate on the
-    /// learner's shapes (its achieved GFLOP/s over that rate; docs/design.md).
+    /// learner's shapes (its achieved GFLOP/s over that rate; docs/studies/arithmetic-limit.md).
     pub arith: f64,
     /// `alone` in the reproducible mode (libtorch's portable kernels, MKL's COMPATIBLE branch).
     pub repro_alone: f64,
@@ -40,7 +40,7 @@ pub struct Rate {
 /// The width [`RATES`] were measured at.
 pub const RATE_WIDTH: usize = 64;
 
-/// The measured rates (docs/design.md, "Arithmetic limit", "Estimates by kernel mode"): the
+/// The measured rates (docs/studies/arithmetic-limit.md, "Estimates by kernel mode"): the
 /// median of three runs of the arith bench on this machine with nothing else running,
 /// 2026-12-22, CPU time, in each kernel mode; the lockstep rates per agent of a population of
 /// five (on-policy) or three (off-policy, the groups quick.yaml's N_p = 5 trains in). PPO's and

@@ -439,8 +439,8 @@ impl fmt::Display for Workload {
         write!(
             f,
             "work: {:.3e} env steps of training and {:.3e} of evaluation, about {} on \
-             {MACHINE_CORES} cores (training from the learners' measured rates{}{}, docs/design.md \
-             \"Arithmetic limit\"), peak memory at most about {}",
+             {MACHINE_CORES} cores (training from the learners' measured rates{}{}, \
+             docs/studies/validate-calibrate.md), peak memory at most about {}",
             self.train_steps,
             self.eval_steps,
             duration(self.seconds),

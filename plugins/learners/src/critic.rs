@@ -1,14 +1,16 @@
-//! The off-policy learners' twin vector critics Q1, Q2: (s, a) -> R^m, the weighted value
-//! w . Q, the twin minimum on the weighted value, the per-objective Bellman target and the
-//! critics' regression loss.
+//! The off-policy learners' twin vector critics Q1, Q2: (s, a) -> R^m, their variables in the
+//! agent's store. Their arithmetic in training is the backends' ([`mecbench_backend::OffPolicyNets`])
+//! and the heads' ([`mecbench_backend::heads`]); the libtorch forms here of the weighted value
+//! w . Q, the twin minimum, the Bellman target and the regression loss are the tests' oracle.
 //!
 //! Twin minimum for vector critics: per sample, the twin whose weighted value w . Q is smaller
 //! gives the whole vector (for targets) or the scalar (for SAC's actor).
 
 use crate::offpolicy::Settings;
 use mecbench_nn::nn::{Mlp, StackedMlp};
-use tch::nn::{self, Module};
-use tch::{Kind, Tensor};
+use tch::nn;
+#[cfg(test)]
+use tch::{nn::Module, Kind, Tensor};
 
 /// Hidden layers up to this width run the twin critics as one [`StackedMlp`]; wider ones as two
 /// [`Mlp`]s. Measured on one core (N = 10 UAV-MEC, batch 256): stacking gains 10-14% steps/s
@@ -19,6 +21,9 @@ const STACK_MAX_WIDTH: usize = 128;
 /// Twin vector critics Q1, Q2: (s, a) -> R^m; narrow ones as one [`StackedMlp`] of two networks
 /// under `q` (variables `q.l*`), wide ones as two [`Mlp`]s under `q1` and `q2`.
 #[derive(Debug)]
+// The networks own the variables; their forward passes are the tests' (the backends read the
+// variables from the store).
+#[cfg_attr(not(test), allow(dead_code))]
 pub(crate) enum TwinCritic {
     /// Both networks in one batched call.
     Stacked(StackedMlp),
@@ -48,6 +53,7 @@ impl TwinCritic {
     }
 
     /// (Q1(s, a), Q2(s, a)), each `[B, m]`.
+    #[cfg(test)]
     pub fn forward(&self, obs: &Tensor, act: &Tensor) -> (Tensor, Tensor) {
         let x = Tensor::cat(&[obs, act], 1);
         match self {
@@ -60,6 +66,7 @@ impl TwinCritic {
     }
 
     /// Q1(s, a), `[B, m]`.
+    #[cfg(test)]
     pub fn forward_q1(&self, obs: &Tensor, act: &Tensor) -> Tensor {
         match self {
             // One batched call costs what one network does.
@@ -70,11 +77,13 @@ impl TwinCritic {
 }
 
 /// The weighted value w . Q: `[B, m]` x `[m]` -> `[B]`.
+#[cfg(test)]
 pub(crate) fn weighted(q: &Tensor, w: &Tensor) -> Tensor {
     q.mv(w)
 }
 
 /// Per sample, the twin whose weighted value is smaller (Q1 on ties): `[B, m]`.
+#[cfg(test)]
 pub(crate) fn twin_min(q1: &Tensor, q2: &Tensor, w: &Tensor) -> Tensor {
     let pick1 = weighted(q1, w).le_tensor(&weighted(q2, w)).unsqueeze(1);
     q1.where_self(&pick1, q2)
@@ -82,12 +91,14 @@ pub(crate) fn twin_min(q1: &Tensor, q2: &Tensor, w: &Tensor) -> Tensor {
 
 /// Bellman target per objective: r + gamma (1 - done) Q'(s', a'); `rew`, `next_q` `[B, m]`,
 /// `done` `[B, 1]`.
+#[cfg(test)]
 pub(crate) fn bellman_target(rew: &Tensor, done: &Tensor, next_q: &Tensor, gamma: f64) -> Tensor {
     rew + (1.0 - done) * next_q * gamma
 }
 
 /// Twin critic regression loss: 0.5 (L1 + L2) with L = mean over the batch of the squared error
 /// summed over objectives (SB3's loss for m = 1).
+#[cfg(test)]
 pub(crate) fn critic_loss(q1: &Tensor, q2: &Tensor, y: &Tensor) -> Tensor {
     let l = |q: &Tensor| {
         (q - y)
@@ -124,6 +135,7 @@ mod tests {
             train_freq: 1,
             gradient_steps: -1,
             inherit_replay: false,
+            backend: mecbench_sdk::Backend::Auto,
         };
         for (hidden, stacked) in [(vec![64, 64], true), (vec![256, 256], false)] {
             let vs = nn::VarStore::new(Device::Cpu);

@@ -1,37 +1,23 @@
-//! SAC's and TD3's training in plain Rust on the CPU (the fused path of the off-policy
-//! learners, [`mecbench_nn::cpu`]): for a whole `train` call the actor, the twin critics, their
-//! targets and the Adam states live in plain buffers, and each environment step's exploration
-//! and each gradient update (forwards, the losses, their gradients by hand, Adam and the soft
-//! target updates) run with no libtorch call. The parameters are read out of the agent's
-//! stores at the start of the call and written back at its end.
+//! The glue of the off-policy learners' CPU backend
+//! ([`mecbench_kernels::off_policy::CpuOffPolicy`]): for a whole `train` call the actor, the
+//! twin critics, their targets and the Adam states are read out of the agent's libtorch stores
+//! into plain buffers ([`take`]) and written back at its end ([`put`]); in between, SAC's and
+//! TD3's one update (`sac.rs`, `td3.rs`, over [`mecbench_backend::OffPolicyNets`]) runs with
+//! no libtorch call.
 //!
-//! Where it runs: as the on-policy fused update ([`crate::fused::fused_update`]), the CPU in
-//! either mode (the reproducible mode's products by [`mecbench_nn::exact`]); CUDA keeps the
-//! libtorch update of `sac.rs` and `td3.rs`, which computes the same losses (the two agree to
-//! float tolerance, tested). A population trains its agents in parallel on the thread pool, each exactly as it
-//! trains alone.
-//!
-//! The networks' layout: [`CpuNet`] reads a member's layer as weights `[in, out]` and biases
-//! `[out]`; the actors are `tch::nn::Linear` layers (weights `[out, in]`), the stacked critics
-//! `[k, in, out]`. [`Layout`] maps the optimiser's flat buffer (variables by name) to this
-//! canonical order and back, so that Adam's moments travel with their parameters.
+//! The networks' layout: [`mecbench_nn::cpu::CpuNet`] reads a member's layer as weights
+//! `[in, out]` and biases `[out]`; the actors are `tch::nn::Linear` layers (weights
+//! `[out, in]`), the stacked critics `[k, in, out]`. [`Layout`] maps the optimiser's flat
+//! buffer (variables by name) to this canonical order and back, so that Adam's moments travel
+//! with their parameters.
 
 use crate::offpolicy::Core;
-use crate::replay::RawBatch;
-use mecbench_nn::cpu::{self, AdamState, CpuNet, LayerAt};
-use mecbench_nn::nn::{normal_vec, Activation};
-use mecbench_nn::optim::{AdamConfig, FlatAdam, FlatStore};
+use mecbench_backend::OffDims;
+use mecbench_kernels::off_policy::{Adam, CpuOffPolicy, Trained};
+use mecbench_nn::cpu::{AdamState, LayerAt};
+use mecbench_nn::optim::{FlatAdam, FlatStore};
 use mecbench_sdk::PluginError;
 use tch::nn::VarStore;
-
-/// What the off-policy training loop asks of a fused algorithm.
-pub(crate) trait FusedOff: Send {
-    /// Exploration actions (`n x act_dim`, in [-1, 1]) for the observations `obs`
-    /// (`n x obs_dim`) into `out`, the noise from the agent's RNG as the libtorch path draws it.
-    fn explore(&mut self, core: &mut Core, obs: &[f32], n: usize, out: &mut [f32]);
-    /// One gradient update on `b`; the losses by name, as the libtorch path reports them.
-    fn update(&mut self, core: &mut Core, b: &RawBatch) -> Vec<(&'static str, f64)>;
-}
 
 fn err(what: &str, e: impl std::fmt::Display) -> PluginError {
     PluginError::Training(format!("fused update: {what}: {e}"))
@@ -188,625 +174,117 @@ pub(crate) fn critic_layout(vs: &VarStore) -> Result<Layout, PluginError> {
     }
 }
 
-/// One Adam step over `st` with the optimiser settings `cfg`.
-fn adam_step(st: &mut AdamState, cfg: AdamConfig) {
-    st.step(cfg.lr, cfg.beta1, cfg.beta2, cfg.eps);
-}
-
-/// `rows` rows of `[a | b]` (widths `wa`, `wb`) into `out`.
-fn concat(a: &[f32], wa: usize, b: &[f32], wb: usize, rows: usize, out: &mut Vec<f32>) {
-    out.clear();
-    for r in 0..rows {
-        out.extend_from_slice(&a[r * wa..(r + 1) * wa]);
-        out.extend_from_slice(&b[r * wb..(r + 1) * wb]);
+/// The trained network of `vs` (layout `layout`) and its optimiser, for the CPU backend.
+fn trained(layout: &Layout, opt: &FlatAdam) -> Trained {
+    let c = opt.config();
+    Trained {
+        layers: layout.layers.clone(),
+        st: layout.adam(opt),
+        adam: Adam {
+            lr: c.lr,
+            beta1: c.beta1,
+            beta2: c.beta2,
+            eps: c.eps,
+        },
     }
 }
 
-/// `w . q` of row `r` of `q` (`rows x m`).
-fn wdot(q: &[f32], r: usize, w: &[f32]) -> f32 {
-    let m = w.len();
-    q[r * m..(r + 1) * m]
-        .iter()
-        .zip(w)
-        .map(|(a, b)| a * b)
-        .sum()
-}
-
-/// Twin critics and their target over canonical buffers, and what their losses share.
-struct Critics {
-    layout: Layout,
-    /// Parameters and Adam state.
-    st: AdamState,
-    cfg: AdamConfig,
-    /// The target critics' values.
-    target: Vec<f32>,
-    /// One pass each for the two members (kept for the backward pass) and the target.
-    nets: [CpuNet; 2],
-    tnet: CpuNet,
-    /// Inputs `[obs | act]`, outputs of both members, the output gradient, the input gradient.
-    x: Vec<f32>,
-    q: [Vec<f32>; 2],
-    dy: Vec<f32>,
-    dx: Vec<f32>,
-    /// The weight, m.
-    w: Vec<f32>,
-}
-
-impl Critics {
-    fn take(
-        vs: &VarStore,
-        opt: &FlatAdam,
-        target: &FlatStore,
-        core: &Core,
-    ) -> Result<Self, PluginError> {
-        let layout = critic_layout(vs)?;
-        let act = core.s.activation;
-        let net = || CpuNet::new(layout.layers.clone(), act);
-        Ok(Critics {
-            st: layout.adam(opt),
-            cfg: opt.config(),
-            target: layout.store(target),
-            nets: [net(), net()],
-            tnet: net(),
-            layout,
-            x: Vec::new(),
-            q: [Vec::new(), Vec::new()],
-            dy: Vec::new(),
-            dx: Vec::new(),
-            w: core.weight.iter().map(|&v| v as f32).collect(),
-        })
-    }
-
-    fn put(&self, opt: &mut FlatAdam, target: &mut FlatStore) -> Result<(), PluginError> {
-        self.layout.put_adam(&self.st, opt)?;
-        self.layout.put_store(&self.target, target)
-    }
-
-    /// The target critics on `(obs, act)`: per row the twin whose `w . Q'` is smaller (the
-    /// first on ties), `rows x m`, into `out`.
-    fn target_min(
-        &mut self,
-        obs: &[f32],
-        act: &[f32],
-        dims: (usize, usize),
-        rows: usize,
-        out: &mut Vec<f32>,
-    ) {
-        let (od, ad) = dims;
-        let m = self.w.len();
-        concat(obs, od, act, ad, rows, &mut self.x);
-        for k in 0..2 {
-            let y = self.tnet.forward(&self.target, k, &self.x, rows);
-            self.q[k].clear();
-            self.q[k].extend_from_slice(y);
-        }
-        out.clear();
-        for r in 0..rows {
-            let pick = if wdot(&self.q[0], r, &self.w) <= wdot(&self.q[1], r, &self.w) {
-                0
-            } else {
-                1
-            };
-            out.extend_from_slice(&self.q[pick][r * m..(r + 1) * m]);
-        }
-    }
-
-    /// One regression step of both critics onto `y` (`rows x m`) on `(obs, act)`: the loss
-    /// 0.5 (L1 + L2), L the batch mean of the squared error summed over objectives.
-    fn regress(
-        &mut self,
-        obs: &[f32],
-        act: &[f32],
-        dims: (usize, usize),
-        y: &[f32],
-        rows: usize,
-    ) -> f64 {
-        let (od, ad) = dims;
-        concat(obs, od, act, ad, rows, &mut self.x);
-        self.st.zero_grad();
-        let scale = 1.0 / rows as f32;
-        let mut loss = 0f64;
-        for k in 0..2 {
-            let q = self.nets[k].forward(&self.st.params, k, &self.x, rows);
-            self.dy.clear();
-            let mut l = 0f64;
-            for (qv, yv) in q.iter().zip(y) {
-                let e = qv - yv;
-                l += f64::from(e * e);
-                self.dy.push(e * scale);
-            }
-            loss += 0.5 * l / rows as f64;
-            self.nets[k].backward(
-                &self.st.params,
-                k,
-                &self.x,
-                rows,
-                &self.dy,
-                &mut self.st.grads,
-            );
-        }
-        adam_step(&mut self.st, self.cfg);
-        loss
-    }
-
-    /// The critics (frozen) on `(obs, act)`, `members` of them; each member's outputs are left
-    /// in `self.q` for [`Critics::action_grad`].
-    fn evaluate(
-        &mut self,
-        obs: &[f32],
-        act: &[f32],
-        dims: (usize, usize),
-        rows: usize,
-        members: usize,
-    ) {
-        let (od, ad) = dims;
-        concat(obs, od, act, ad, rows, &mut self.x);
-        for k in 0..members {
-            let y = self.nets[k].forward(&self.st.params, k, &self.x, rows);
-            self.q[k].clear();
-            self.q[k].extend_from_slice(y);
-        }
-    }
-
-    /// Adds into `ga` (`rows x ad`) the gradient with respect to the actions of the last
-    /// [`Critics::evaluate`] for the output gradient `dq[k]` of member `k` (rows x m; `None`:
-    /// zero); no parameter gradients.
-    fn action_grad(
-        &mut self,
-        dq: [Option<&[f32]>; 2],
-        dims: (usize, usize),
-        rows: usize,
-        ga: &mut [f32],
-    ) {
-        let (od, ad) = dims;
-        for (k, d) in dq.iter().enumerate() {
-            let Some(d) = d else { continue };
-            self.nets[k].backward_into(
-                &self.st.params,
-                k,
-                &self.x,
-                rows,
-                d,
-                None,
-                Some(&mut self.dx),
-            );
-            let iw = od + ad;
-            for r in 0..rows {
-                for j in 0..ad {
-                    ga[r * ad + j] += self.dx[r * iw + od + j];
-                }
-            }
-        }
-    }
-
-    /// theta' <- theta' + tau (theta - theta'), as libtorch's `lerp_`.
-    fn soft_update(&mut self, tau: f32) {
-        soft_update(&mut self.target, &self.st.params, tau);
-    }
-}
-
-/// `target <- target + tau (source - target)`.
-fn soft_update(target: &mut [f32], source: &[f32], tau: f32) {
-    for (t, s) in target.iter_mut().zip(source) {
-        *t += tau * (s - *t);
-    }
-}
-
-/// An actor over a canonical buffer, with two passes (the minibatch's observations, kept for
-/// the backward pass, and any other).
-struct Actor {
-    layout: Layout,
-    st: AdamState,
-    cfg: AdamConfig,
-    net: CpuNet,
-    other: CpuNet,
-    dy: Vec<f32>,
-}
-
-impl Actor {
-    fn take(vs: &VarStore, opt: &FlatAdam, act: Activation) -> Result<Self, PluginError> {
-        let layout = Layout::of(vs, &["pi"])?;
-        Ok(Actor {
-            st: layout.adam(opt),
-            cfg: opt.config(),
-            net: CpuNet::new(layout.layers.clone(), act),
-            other: CpuNet::new(layout.layers.clone(), act),
-            layout,
-            dy: Vec::new(),
-        })
-    }
-
-    /// The backward pass of the last `net` forward for `self.dy`, then Adam.
-    fn step(&mut self, obs: &[f32], rows: usize) {
-        self.st.zero_grad();
-        self.net
-            .backward(&self.st.params, 0, obs, rows, &self.dy, &mut self.st.grads);
-        adam_step(&mut self.st, self.cfg);
-    }
-}
-
-/// `(tanh(mu + sigma eps), log pi)` of SAC's squashed Gaussian for one actor output row
-/// (`[mu | raw log-std]`), and what its gradient needs.
-#[derive(Default)]
-struct Squashed {
-    /// Actions, rows x ad.
-    a: Vec<f32>,
-    /// Log-densities, rows.
-    logp: Vec<f32>,
-    /// sigma, z = (u - mu) / sigma, and whether the raw log-std was inside the clamp.
-    sigma: Vec<f32>,
-    z: Vec<f32>,
-    inside: Vec<bool>,
-}
-
-impl Squashed {
-    /// From the actor's outputs `y` (rows x 2 ad) and the noise `eps` (rows x ad): the
-    /// log-density log N(u; mu, sigma) - sum log(1 - tanh(u)^2), the correction written as
-    /// 2 (log 2 - u - softplus(-2 u)) (as `sac::squashed_log_prob`).
-    fn of(y: &[f32], eps: &[f32], ad: usize, rows: usize) -> Squashed {
-        let mut s = Squashed::default();
-        let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
-        for r in 0..rows {
-            let mut lp = 0f32;
-            for j in 0..ad {
-                let mu = y[r * 2 * ad + j];
-                let raw = y[r * 2 * ad + ad + j];
-                let ls = raw.clamp(-20.0, 2.0);
-                let sigma = ls.exp();
-                let u = mu + sigma * eps[r * ad + j];
-                let z = (u - mu) / sigma;
-                let x = -2.0 * u;
-                let softplus = if x > 20.0 { x } else { x.exp().ln_1p() };
-                let corr = 2.0 * (std::f32::consts::LN_2 - u - softplus);
-                lp += -0.5 * z * z - ls - half_log_2pi as f32 - corr;
-                s.a.push(cpu::tanh(u));
-                s.sigma.push(sigma);
-                s.z.push(z);
-                s.inside.push((-20.0..=2.0).contains(&raw));
-            }
-            s.logp.push(lp);
-        }
-        s
-    }
-
-    /// The gradient at the actor's outputs (rows x 2 ad, into `dy`) of a loss with gradient
-    /// `ga` at the actions and `gl` at every log-density, by the chain rule autograd takes
-    /// through u = mu + sigma eps, z = (u - mu) / sigma and the correction
-    /// (d/du of -log(1 - tanh(u)^2) is 2 tanh(u)).
-    fn grad(&self, ga: &[f32], gl: f32, eps: &[f32], ad: usize, rows: usize, dy: &mut Vec<f32>) {
-        dy.clear();
-        dy.resize(rows * 2 * ad, 0.0);
-        for r in 0..rows {
-            for j in 0..ad {
-                let i = r * ad + j;
-                let (a, sigma, z) = (self.a[i], self.sigma[i], self.z[i]);
-                let gz = -gl * z;
-                let gu = ga[i] * (1.0 - a * a) + gl * 2.0 * a + gz / sigma;
-                let gmu = gu - gz / sigma;
-                let gls = gu * sigma * eps[i] - gz * z - gl;
-                dy[r * 2 * ad + j] = gmu;
-                dy[r * 2 * ad + ad + j] = if self.inside[i] { gls } else { 0.0 };
-            }
-        }
-    }
-}
-
-/// SAC taken out of libtorch (see the module docs): the update of `sac.rs`, line for line.
-pub(crate) struct SacFused {
-    actor: Actor,
-    critics: Critics,
-    /// log alpha and its Adam state.
-    alpha: AdamState,
-    alpha_cfg: AdamConfig,
-    target_entropy: f64,
-    y: Vec<f32>,
-    ga: Vec<f32>,
-    dq: Vec<f32>,
-}
-
-/// What [`SacFused::take`] reads: the agent's stores and optimisers.
-pub(crate) struct SacParts<'a> {
+/// What [`take`] reads: an off-policy agent's stores and optimisers.
+pub(crate) struct OffStores<'a> {
+    /// The actor (variables under `pi`) and its optimiser.
     pub actor: (&'a VarStore, &'a FlatAdam),
+    /// The target actor (TD3).
+    pub actor_target: Option<&'a FlatStore>,
+    /// The twin critics and their optimiser.
     pub critic: (&'a VarStore, &'a FlatAdam),
+    /// The target critics.
     pub target: &'a FlatStore,
-    pub alpha: &'a FlatAdam,
-    pub target_entropy: f64,
+    /// The log-temperature's optimiser (SAC).
+    pub alpha: Option<&'a FlatAdam>,
 }
 
-impl SacFused {
-    /// Reads the agent's parameters and Adam states.
-    pub fn take(p: SacParts<'_>, core: &Core) -> Result<SacFused, PluginError> {
-        let alpha = p.alpha.export_state();
-        if alpha.params.len() != 1 {
-            return Err(err("sac", "log_alpha is not one value"));
-        }
-        Ok(SacFused {
-            actor: Actor::take(p.actor.0, p.actor.1, core.s.activation)?,
-            critics: Critics::take(p.critic.0, p.critic.1, p.target, core)?,
-            alpha,
-            alpha_cfg: p.alpha.config(),
-            target_entropy: p.target_entropy,
-            y: Vec::new(),
-            ga: Vec::new(),
-            dq: Vec::new(),
-        })
-    }
-
-    /// Writes the trained state back.
-    pub fn put(
-        &self,
-        actor: &mut FlatAdam,
-        critic: &mut FlatAdam,
-        target: &mut FlatStore,
-        alpha: &mut FlatAdam,
-    ) -> Result<(), PluginError> {
-        self.actor.layout.put_adam(&self.actor.st, actor)?;
-        self.critics.put(critic, target)?;
-        alpha
-            .import_state(&self.alpha)
-            .map_err(|e| err("write back", e))
-    }
+/// What [`put`] writes: the same, to write into.
+pub(crate) struct OffParts<'a> {
+    /// The actor (variables under `pi`) and its optimiser.
+    pub actor: (&'a VarStore, &'a mut FlatAdam),
+    /// The target actor (TD3).
+    pub actor_target: Option<&'a mut FlatStore>,
+    /// The twin critics and their optimiser.
+    pub critic: (&'a VarStore, &'a mut FlatAdam),
+    /// The target critics.
+    pub target: &'a mut FlatStore,
+    /// The log-temperature's optimiser (SAC).
+    pub alpha: Option<&'a mut FlatAdam>,
 }
 
-impl FusedOff for SacFused {
-    fn explore(&mut self, core: &mut Core, obs: &[f32], n: usize, out: &mut [f32]) {
-        let ad = core.act_dim;
-        let eps = normal_vec(&mut core.rng, n * ad);
-        let y = self.actor.other.forward(&self.actor.st.params, 0, obs, n);
-        out[..n * ad].copy_from_slice(&Squashed::of(y, &eps, ad, n).a);
-    }
-
-    fn update(&mut self, core: &mut Core, b: &RawBatch) -> Vec<(&'static str, f64)> {
-        let (rows, od, ad, m) = (b.len, core.obs_dim, core.act_dim, core.m);
-        let dims = (od, ad);
-        let eps = normal_vec(&mut core.rng, rows * ad);
-        let eps_next = normal_vec(&mut core.rng, rows * ad);
-
-        // The current policy's actions on obs (kept for the actor loss).
-        let pi = Squashed::of(
-            self.actor
-                .net
-                .forward(&self.actor.st.params, 0, &b.obs, rows),
-            &eps,
-            ad,
-            rows,
-        );
-
-        // Temperature: d/d log alpha of -mean(log alpha (log pi + H)) is -mean(log pi + H).
-        let log_alpha = self.alpha.params[0];
-        let alpha = log_alpha.exp();
-        let mean_lp: f64 = pi
-            .logp
-            .iter()
-            .map(|&l| f64::from(l) + self.target_entropy)
-            .sum::<f64>()
-            / rows as f64;
-        let alpha_loss = -f64::from(log_alpha) * mean_lp;
-        self.alpha.grads[0] = -mean_lp as f32;
-        adam_step(&mut self.alpha, self.alpha_cfg);
-
-        // Critics: the soft Bellman target with the weighted twin minimum.
-        let next = Squashed::of(
-            self.actor
-                .other
-                .forward(&self.actor.st.params, 0, &b.next_obs, rows),
-            &eps_next,
-            ad,
-            rows,
-        );
-        let mut y = std::mem::take(&mut self.y);
-        self.critics
-            .target_min(&b.next_obs, &next.a, dims, rows, &mut y);
-        let gamma = core.s.gamma as f32;
-        for r in 0..rows {
-            let not_done = 1.0 - b.done[r];
-            for k in 0..m {
-                let i = r * m + k;
-                let next_q = y[i] - alpha * next.logp[r];
-                y[i] = b.rew[i] + not_done * next_q * gamma;
+/// The agent taken out of libtorch for a `train` call on the CPU backend (see the module
+/// docs): its parameters and Adam states in the canonical order.
+pub(crate) fn take(
+    p: OffStores<'_>,
+    core: &Core,
+    actor_out: usize,
+) -> Result<CpuOffPolicy, PluginError> {
+    let al = Layout::of(p.actor.0, &["pi"])?;
+    let cl = critic_layout(p.critic.0)?;
+    let alpha = match p.alpha {
+        Some(a) => {
+            let st = a.export_state();
+            if st.params.len() != 1 {
+                return Err(err("sac", "log_alpha is not one value"));
             }
+            let c = a.config();
+            Some(Trained {
+                layers: Vec::new(),
+                st,
+                adam: Adam {
+                    lr: c.lr,
+                    beta1: c.beta1,
+                    beta2: c.beta2,
+                    eps: c.eps,
+                },
+            })
         }
-        let c_loss = self.critics.regress(&b.obs, &b.act, dims, &y, rows);
-        self.y = y;
-
-        // Actor: maximise min(w . Q1, w . Q2) - alpha log pi through the updated, frozen
-        // critics.
-        self.critics.evaluate(&b.obs, &pi.a, dims, rows, 2);
-        let w = self.critics.w.clone();
-        let scale = 1.0 / rows as f32;
-        let mut dq = std::mem::take(&mut self.dq);
-        dq.clear();
-        dq.resize(2 * rows * m, 0.0);
-        let mut a_loss = 0f64;
-        for r in 0..rows {
-            let (v1, v2) = (
-                wdot(&self.critics.q[0], r, &w),
-                wdot(&self.critics.q[1], r, &w),
-            );
-            let k = if v1 <= v2 { 0 } else { 1 };
-            a_loss += f64::from(alpha * pi.logp[r] - v1.min(v2));
-            for (j, wj) in w.iter().enumerate() {
-                dq[k * rows * m + r * m + j] = -wj * scale;
-            }
-        }
-        a_loss /= rows as f64;
-        let mut ga = std::mem::take(&mut self.ga);
-        ga.clear();
-        ga.resize(rows * ad, 0.0);
-        let (d0, d1) = dq.split_at(rows * m);
-        self.critics
-            .action_grad([Some(d0), Some(d1)], dims, rows, &mut ga);
-        pi.grad(&ga, alpha * scale, &eps, ad, rows, &mut self.actor.dy);
-        self.actor.step(&b.obs, rows);
-        self.ga = ga;
-        self.dq = dq;
-
-        self.critics.soft_update(core.s.tau as f32);
-        vec![
-            ("critic", c_loss),
-            ("actor", a_loss),
-            ("ent_coef_loss", alpha_loss),
-            ("ent_coef", f64::from(alpha)),
-        ]
-    }
+        None => None,
+    };
+    let dims = OffDims {
+        od: core.obs_dim,
+        ad: core.act_dim,
+        m: core.m,
+        actor_out,
+    };
+    Ok(CpuOffPolicy::new(
+        dims,
+        core.s.activation,
+        trained(&al, p.actor.1),
+        p.actor_target.map(|t| al.store(t)),
+        (trained(&cl, p.critic.1), cl.store(p.target)),
+        alpha,
+    ))
 }
 
-/// TD3's noise settings and delay, as its config gives them.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Td3Noise {
-    pub exploration: f64,
-    pub target: f64,
-    pub clip: f64,
-    pub policy_delay: usize,
-}
-
-/// TD3 taken out of libtorch (see the module docs): the update of `td3.rs`, line for line.
-pub(crate) struct Td3Fused {
-    actor: Actor,
-    /// The target actor's values (canonical order of `actor.layout`).
-    actor_target: Vec<f32>,
-    critics: Critics,
-    noise: Td3Noise,
-    /// The last actor loss (reported between delayed updates).
-    pub last_actor_loss: f64,
-    y: Vec<f32>,
-    a2: Vec<f32>,
-    ga: Vec<f32>,
-    dq: Vec<f32>,
-}
-
-/// What [`Td3Fused::take`] reads: the agent's stores and optimisers.
-pub(crate) struct Td3Parts<'a> {
-    pub actor: (&'a VarStore, &'a FlatAdam),
-    pub actor_target: &'a FlatStore,
-    pub critic: (&'a VarStore, &'a FlatAdam),
-    pub target: &'a FlatStore,
-    pub noise: Td3Noise,
-    pub last_actor_loss: f64,
-}
-
-impl Td3Fused {
-    /// Reads the agent's parameters and Adam states.
-    pub fn take(p: Td3Parts<'_>, core: &Core) -> Result<Td3Fused, PluginError> {
-        let actor = Actor::take(p.actor.0, p.actor.1, core.s.activation)?;
-        Ok(Td3Fused {
-            actor_target: actor.layout.store(p.actor_target),
-            actor,
-            critics: Critics::take(p.critic.0, p.critic.1, p.target, core)?,
-            noise: p.noise,
-            last_actor_loss: p.last_actor_loss,
-            y: Vec::new(),
-            a2: Vec::new(),
-            ga: Vec::new(),
-            dq: Vec::new(),
-        })
+/// Writes the trained state of `nets` back into the agent's stores and optimisers.
+pub(crate) fn put(nets: &CpuOffPolicy, p: OffParts<'_>) -> Result<(), PluginError> {
+    let al = Layout::of(p.actor.0, &["pi"])?;
+    let cl = critic_layout(p.critic.0)?;
+    al.put_adam(&nets.actor.st, p.actor.1)?;
+    if let (Some(t), Some(v)) = (p.actor_target, &nets.actor_target) {
+        al.put_store(v, t)?;
     }
-
-    /// Writes the trained state back.
-    pub fn put(
-        &self,
-        actor: &mut FlatAdam,
-        actor_target: &mut FlatStore,
-        critic: &mut FlatAdam,
-        target: &mut FlatStore,
-    ) -> Result<(), PluginError> {
-        self.actor.layout.put_adam(&self.actor.st, actor)?;
-        self.actor
-            .layout
-            .put_store(&self.actor_target, actor_target)?;
-        self.critics.put(critic, target)
+    cl.put_adam(&nets.critic.st, p.critic.1)?;
+    cl.put_store(&nets.critic_target, p.target)?;
+    if let (Some(a), Some(st)) = (p.alpha, &nets.alpha) {
+        a.import_state(&st.st).map_err(|e| err("write back", e))?;
     }
-}
-
-impl FusedOff for Td3Fused {
-    fn explore(&mut self, core: &mut Core, obs: &[f32], n: usize, out: &mut [f32]) {
-        let ad = core.act_dim;
-        let noise = normal_vec(&mut core.rng, n * ad);
-        let y = self.actor.other.forward(&self.actor.st.params, 0, obs, n);
-        let s = self.noise.exploration as f32;
-        for (i, o) in out[..n * ad].iter_mut().enumerate() {
-            *o = (cpu::tanh(y[i]) + noise[i] * s).clamp(-1.0, 1.0);
-        }
-    }
-
-    fn update(&mut self, core: &mut Core, b: &RawBatch) -> Vec<(&'static str, f64)> {
-        let (rows, od, ad, m) = (b.len, core.obs_dim, core.act_dim, core.m);
-        let dims = (od, ad);
-        let noise = normal_vec(&mut core.rng, rows * ad);
-        // The smoothed target action and the clipped double-Q target.
-        let (std, clip) = (self.noise.target as f32, self.noise.clip as f32);
-        let t = self
-            .actor
-            .other
-            .forward(&self.actor_target, 0, &b.next_obs, rows);
-        self.a2.clear();
-        self.a2.extend(
-            t.iter()
-                .zip(&noise)
-                .map(|(&v, &e)| (cpu::tanh(v) + (e * std).clamp(-clip, clip)).clamp(-1.0, 1.0)),
-        );
-        let mut y = std::mem::take(&mut self.y);
-        self.critics
-            .target_min(&b.next_obs, &self.a2, dims, rows, &mut y);
-        let gamma = core.s.gamma as f32;
-        for r in 0..rows {
-            let not_done = 1.0 - b.done[r];
-            for k in 0..m {
-                let i = r * m + k;
-                y[i] = b.rew[i] + not_done * y[i] * gamma;
-            }
-        }
-        let c_loss = self.critics.regress(&b.obs, &b.act, dims, &y, rows);
-        self.y = y;
-
-        if core.updates % self.noise.policy_delay as u64 == 0 {
-            // The deterministic policy gradient on w . Q1 (critics frozen), then the soft
-            // target updates of critics and actor.
-            let a: Vec<f32> = self
-                .actor
-                .net
-                .forward(&self.actor.st.params, 0, &b.obs, rows)
-                .iter()
-                .map(|&v| cpu::tanh(v))
-                .collect();
-            self.critics.evaluate(&b.obs, &a, dims, rows, 1);
-            let w = self.critics.w.clone();
-            let scale = 1.0 / rows as f32;
-            let mut a_loss = 0f64;
-            let mut dq = std::mem::take(&mut self.dq);
-            dq.clear();
-            for r in 0..rows {
-                a_loss -= f64::from(wdot(&self.critics.q[0], r, &w));
-                dq.extend(w.iter().map(|wj| -wj * scale));
-            }
-            a_loss /= rows as f64;
-            let mut ga = std::mem::take(&mut self.ga);
-            ga.clear();
-            ga.resize(rows * ad, 0.0);
-            self.critics
-                .action_grad([Some(&dq), None], dims, rows, &mut ga);
-            self.actor.dy.clear();
-            self.actor
-                .dy
-                .extend(ga.iter().zip(&a).map(|(g, a)| g * (1.0 - a * a)));
-            self.actor.step(&b.obs, rows);
-            self.ga = ga;
-            self.dq = dq;
-            self.last_actor_loss = a_loss;
-            let tau = core.s.tau as f32;
-            self.critics.soft_update(tau);
-            soft_update(&mut self.actor_target, &self.actor.st.params, tau);
-        }
-        vec![("critic", c_loss), ("actor", self.last_actor_loss)]
-    }
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
-    use super::*;
     use crate::offpolicy::{train_by, OffPolicy, OffPolicyAgent};
+    use crate::replay::RawBatch;
     use crate::testutil::{max_param_diff, pendulum_ctx, pendulum_envs};
     use crate::{Sac, Td3};
+    use mecbench_backend::OffPolicyNets;
     use mecbench_nn::nn::Activation;
     use mecbench_sdk::rand::Rng;
     use mecbench_sdk::BuildContext;
@@ -835,8 +313,28 @@ mod tests {
         }
     }
 
-    /// `k` updates by libtorch and by the fused path from the same agent state: the largest
-    /// difference of any parameter (all stores) and of any loss.
+    /// `k` updates of `x` on the backend `nets` (its own minibatches, as the loop draws them):
+    /// the losses.
+    fn updates<A: OffPolicy, N: OffPolicyNets>(
+        x: &mut OffPolicyAgent<A>,
+        nets: &mut N,
+        k: usize,
+    ) -> Vec<(&'static str, f64)> {
+        let mut raw = RawBatch::default();
+        let mut out = Vec::new();
+        for _ in 0..k {
+            let c = &mut x.core;
+            c.updates += 1;
+            let idx = c.buffer.sample_indices(&mut c.rng, c.s.batch_size);
+            c.buffer.gather_raw(&idx, &mut raw);
+            out.extend(A::update_on(nets, &mut [&mut *x], &[&raw]).pop().unwrap());
+        }
+        out
+    }
+
+    /// `k` updates on the libtorch backend (the agent a population of one, autograd's
+    /// gradients) and on the CPU backend (the hand-derived ones) from the same agent state:
+    /// the largest difference of any parameter (all stores) and of any loss.
     fn both<A: OffPolicy>(
         mut a: OffPolicyAgent<A>,
         mut b: OffPolicyAgent<A>,
@@ -844,22 +342,11 @@ mod tests {
     ) -> (f64, f64) {
         fill(&mut a, 300);
         fill(&mut b, 300);
-        let (mut la, mut lb) = (Vec::new(), Vec::new());
-        for _ in 0..k {
-            let c = &mut a.core;
-            c.updates += 1;
-            let batch = c.buffer.sample(&mut c.rng, c.s.batch_size, c.device);
-            la.push(a.algo.update(&mut a.core, &batch));
-        }
+        let mut pop = A::gather(&[&mut a]).unwrap();
+        let la = updates(&mut a, &mut pop, k);
+        A::scatter(&pop, &mut [&mut a]);
         let mut f = b.algo.fuse(&b.core).unwrap();
-        let mut raw = RawBatch::default();
-        for _ in 0..k {
-            let c = &mut b.core;
-            c.updates += 1;
-            let idx = c.buffer.sample_indices(&mut c.rng, c.s.batch_size);
-            c.buffer.gather_raw(&idx, &mut raw);
-            lb.push(f.update(&mut b.core, &raw));
-        }
+        let lb = updates(&mut b, &mut f, k);
         b.algo.unfuse(&f).unwrap();
         let params = a
             .stores()
@@ -868,11 +355,142 @@ mod tests {
             .map(|(x, y)| max_param_diff(x, y))
             .fold(0.0, f64::max);
         let mut losses = 0f64;
-        for (x, y) in la.iter().flatten().zip(lb.iter().flatten()) {
+        assert_eq!(la.len(), lb.len());
+        for (x, y) in la.iter().zip(&lb) {
             assert_eq!(x.0, y.0);
             losses = losses.max((x.1 - y.1).abs() / (1.0 + x.1.abs()));
         }
         (params, losses)
+    }
+
+    /// Every off-policy head's forward and gradient against the loss written in libtorch ops
+    /// (the forms the learners trained with before the heads: `sac::squashed_log_prob`,
+    /// `critic::critic_loss`, ...) differentiated by autograd, at random points.
+    #[test]
+    fn the_off_policy_heads_gradients_are_libtorchs_autograd() {
+        use crate::critic::weighted;
+        use crate::critic::{bellman_target as bellman_t, critic_loss, twin_min as twin_min_t};
+        use mecbench_backend::heads::*;
+        use mecbench_nn::nn::to_vec;
+        use tch::{Kind, Tensor};
+        let (rows, ad, m) = (6usize, 2usize, 2usize);
+        let mut rng = mecbench_sdk::rng::stream_rng(3, "heads", 0);
+        let mut u = |n: usize, lo: f32, hi: f32| -> Vec<f32> {
+            (0..n).map(|_| rng.random_range(lo..hi)).collect()
+        };
+        let t = |v: &[f32], c: usize| Tensor::from_slice(v).view([(v.len() / c) as i64, c as i64]);
+        let leaf = |v: &[f32], c: usize| t(v, c).set_requires_grad(true);
+        let close = |what: &str, a: &[f32], b: &[f32], tol: f32| {
+            assert_eq!(a.len(), b.len(), "{what}");
+            for (i, (x, y)) in a.iter().zip(b).enumerate() {
+                assert!(
+                    (x - y).abs() <= tol * (1.0 + x.abs()),
+                    "{what} {i}: {x} vs {y}"
+                );
+            }
+        };
+
+        // The squashed Gaussian: the loss sum(ga . a) + gl sum(log pi), one raw log-std past
+        // the clamp (no gradient there).
+        let mut y = u(rows * 2 * ad, -1.5, 1.5);
+        y[2 * ad + ad] = 3.0;
+        let (eps, ga, gl) = (u(rows * ad, -2.0, 2.0), u(rows * ad, -1.0, 1.0), 0.37f32);
+        let yt = leaf(&y, 2 * ad);
+        let mu = yt.narrow(1, 0, ad as i64);
+        let ls = yt.narrow(1, ad as i64, ad as i64).clamp(-20.0, 2.0);
+        let ut = &mu + ls.exp() * t(&eps, ad);
+        let logp = crate::sac::squashed_log_prob(&ut, &mu, &ls);
+        let at = ut.tanh();
+        ((&at * t(&ga, ad)).sum(Kind::Float) + logp.sum(Kind::Float) * f64::from(gl)).backward();
+        let s = Squashed::sample(&y, &eps, ad, rows, f32::tanh);
+        close("squashed action", &s.a, &to_vec(&at), 1e-6);
+        close("squashed log pi", &s.logp, &to_vec(&logp), 1e-5);
+        let mut dy = Vec::new();
+        s.grad(&ga, gl, &eps, ad, rows, &mut dy);
+        close("squashed gradient", &dy, &to_vec(&yt.grad()), 1e-5);
+        assert_eq!(dy[2 * ad + ad], 0.0);
+
+        // The Bellman target (with SAC's entropy term) from the weighted twin minimum.
+        let w = [0.3f32, 0.7];
+        let wt = Tensor::from_slice(&w);
+        let (q1, q2) = (u(rows * m, -2.0, 2.0), u(rows * m, -2.0, 2.0));
+        let (rew, lp) = (u(rows * m, -1.0, 1.0), u(rows, -3.0, 1.0));
+        let done: Vec<f32> = (0..rows).map(|r| (r % 3 == 2) as u8 as f32).collect();
+        let mut yb = Vec::new();
+        twin_min(&q1, &q2, &w, &mut yb);
+        close(
+            "twin min",
+            &yb,
+            &to_vec(&twin_min_t(&t(&q1, m), &t(&q2, m), &wt)),
+            0.0,
+        );
+        bellman_target(&mut yb, &rew, &done, Some((0.2, &lp)), 0.9, m);
+        let next = twin_min_t(&t(&q1, m), &t(&q2, m), &wt) - (t(&lp, 1) * 0.2);
+        let want = bellman_t(&t(&rew, m), &t(&done, 1), &next, 0.9);
+        close("bellman target", &yb, &to_vec(&want), 1e-6);
+
+        // The twin critics' regression.
+        let (q1t, q2t) = (leaf(&q1, m), leaf(&q2, m));
+        let l = critic_loss(&q1t, &q2t, &t(&yb, m));
+        l.backward();
+        let mut dq = [Vec::new(), Vec::new()];
+        let hl = twin_regression([&q1, &q2], &yb, rows, &mut dq);
+        close(
+            "critic loss",
+            &[hl as f32],
+            &[l.double_value(&[]) as f32],
+            1e-6,
+        );
+        close("critic d Q1", &dq[0], &to_vec(&q1t.grad()), 1e-6);
+        close("critic d Q2", &dq[1], &to_vec(&q2t.grad()), 1e-6);
+
+        // The temperature.
+        let la = Tensor::from_slice(&[0.4f32]).set_requires_grad(true);
+        let l = -(&la * (t(&lp, 1).view([-1]) + -2.0)).mean(Kind::Float);
+        l.backward();
+        let (hl, hg) = temperature_loss(0.4, &lp, -2.0);
+        close(
+            "alpha loss",
+            &[hl as f32],
+            &[l.double_value(&[]) as f32],
+            1e-6,
+        );
+        close("alpha gradient", &[hg], &to_vec(&la.grad()), 1e-6);
+
+        // SAC's actor loss through the twins (alpha 0.2).
+        let (q1t, q2t) = (leaf(&q1, m), leaf(&q2, m));
+        let qpi = weighted(&q1t, &wt).minimum(&weighted(&q2t, &wt));
+        let l = (t(&lp, 1).view([-1]) * 0.2 - qpi).mean(Kind::Float);
+        l.backward();
+        let hl = sac_actor_loss([&q1, &q2], &w, &lp, 0.2, &mut dq);
+        close(
+            "sac actor loss",
+            &[hl as f32],
+            &[l.double_value(&[]) as f32],
+            1e-6,
+        );
+        close("sac actor d Q1", &dq[0], &to_vec(&q1t.grad()), 1e-6);
+        close("sac actor d Q2", &dq[1], &to_vec(&q2t.grad()), 1e-6);
+
+        // TD3's actor loss on the first twin, and the tanh of its actions.
+        let q1t = leaf(&q1, m);
+        let l = -weighted(&q1t, &wt).mean(Kind::Float);
+        l.backward();
+        let mut d = Vec::new();
+        let hl = td3_actor_loss(&q1, &w, rows, &mut d);
+        close(
+            "td3 actor loss",
+            &[hl as f32],
+            &[l.double_value(&[]) as f32],
+            1e-6,
+        );
+        close("td3 actor d Q1", &d, &to_vec(&q1t.grad()), 1e-6);
+        let (yv, gav) = (u(rows * ad, -2.0, 2.0), u(rows * ad, -1.0, 1.0));
+        let yt = leaf(&yv, ad);
+        (yt.tanh() * t(&gav, ad)).sum(Kind::Float).backward();
+        let a: Vec<f32> = yv.iter().map(|v| v.tanh()).collect();
+        tanh_backward(&gav, &a, &mut d);
+        close("tanh gradient", &d, &to_vec(&yt.grad()), 1e-6);
     }
 
     #[test]

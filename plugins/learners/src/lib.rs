@@ -38,6 +38,13 @@ mod replay;
 mod checkpoint;
 mod validate;
 
+// No import circle between these files (`scripts/import-cycles.py`): in each family the agent
+// and its traits (`onpolicy`, `offpolicy`) sit below the paths built on them (`rollout`,
+// `lockstep`, `fused`; `critic`, `offpolicy_lockstep`, `fused_off`) and import none of them;
+// the algorithms join the two through their trait implementations.
+
+#[cfg(test)]
+mod backends;
 #[cfg(test)]
 mod testutil;
 

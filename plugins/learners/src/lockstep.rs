@@ -18,6 +18,7 @@
 use crate::onpolicy::{Core, OnPolicy, OnPolicyAgent};
 use crate::policy::{ActorCritic, Dims};
 use crate::rollout::Rollout;
+use mecbench_backend::{AcDims, AcGrads, AcOutputs, ActorCritics, AdamStep};
 use mecbench_nn::nn::{self as snn, Activation};
 use mecbench_nn::optim::FlatAdam;
 use mecbench_sdk::{PluginError, VecEnv};
@@ -44,6 +45,9 @@ pub(crate) struct PopNet {
     out: i64,
     /// The device.
     pub device: Device,
+    /// The means and values of the last training forward ([`ActorCritics::forward`]), with
+    /// their autograd graph, for the next step's backward pass.
+    last: Option<(Tensor, Option<Tensor>)>,
 }
 
 impl PopNet {
@@ -128,11 +132,35 @@ impl PopNet {
             dims: first.dims,
             out,
             device,
+            last: None,
         })
     }
 
+    /// Each agent's rows `x[i]` (`rows x od`) as one `[N, rows, od]` tensor on the device.
+    fn rows(&self, x: &[&[f32]], rows: usize) -> Tensor {
+        let all: Vec<f32> = x.iter().flat_map(|r| r.iter().copied()).collect();
+        Tensor::from_slice(&all)
+            .view([x.len() as i64, rows as i64, self.dims.od as i64])
+            .to_device(self.device)
+    }
+
+    /// A `[N, ...]` tensor as one host block per agent.
+    fn per_agent(t: &Tensor) -> Vec<Vec<f32>> {
+        (0..t.size()[0])
+            .map(|i| snn::to_vec(&t.select(0, i)))
+            .collect()
+    }
+
+    /// Host blocks (one per agent) as an `[N, rows, w]` tensor on the device.
+    fn blocks(&self, g: &[Vec<f32>], rows: usize, w: usize) -> Tensor {
+        let all: Vec<f32> = g.iter().flat_map(|r| r.iter().copied()).collect();
+        Tensor::from_slice(&all)
+            .view([g.len() as i64, rows as i64, w as i64])
+            .to_device(self.device)
+    }
+
     /// Means `[N, B, ad]` and values `[N, B, m]` of each agent's observations `[N, B, od]`.
-    pub(crate) fn forward(&self, obs: &Tensor) -> (Tensor, Tensor) {
+    pub(crate) fn forward_stacked(&self, obs: &Tensor) -> (Tensor, Tensor) {
         let s = obs.size();
         let n = self.n as i64;
         let x = obs
@@ -154,7 +182,7 @@ impl PopNet {
     /// Zeroes the gradients, back-propagates the sum of the agents' `losses` (`[N]`), clips
     /// each agent's gradient to `max_grad_norm` (when given) and steps each agent by its own
     /// step size `lr`.
-    pub(crate) fn step(&mut self, losses: &Tensor, max_grad_norm: Option<f64>, lr: &[f64]) {
+    pub(crate) fn step_losses(&mut self, losses: &Tensor, max_grad_norm: Option<f64>, lr: &[f64]) {
         self.opt.zero_grad();
         losses.sum(Kind::Float).backward();
         if let Some(max) = max_grad_norm {
@@ -182,82 +210,72 @@ impl PopNet {
     }
 }
 
-/// The batched evaluation of N rollouts of equal length by the networks that collected them.
-pub(crate) struct PopEvaluated {
-    /// Observations `[N, rows, od]`.
-    pub obs: Tensor,
-    /// Actions `[N, rows, ad]`.
-    pub actions: Tensor,
-    /// Actor means `[N, rows, ad]`.
-    pub means: Tensor,
-    /// Critic values per agent, rows x m each.
-    pub values: Vec<Vec<f64>>,
-    /// Critic values of each agent's last observations, n x m each.
-    pub last_values: Vec<Vec<f64>>,
-}
+/// The libtorch backend: the population's networks stacked (each layer of all agents one
+/// batched product), on the CPU or CUDA; backward by autograd from the heads' output gradients
+/// (the surrogate loss sum(mean * dmean) + sum(value * dvalue) + sum(log_std * dlog_std) per
+/// agent has exactly those gradients), each agent clipped and stepped by its own size.
+impl ActorCritics for PopNet {
+    fn agents(&self) -> usize {
+        self.n
+    }
 
-/// Evaluates every rollout of `ros` (agent i's by its members of `pop`) in one batched call.
-pub(crate) fn evaluate(pop: &PopNet, ros: &[Rollout]) -> PopEvaluated {
-    let Dims { od, ad, .. } = pop.dims;
-    let rows = ros[0].len();
-    let envs = ros[0].n;
-    let dev = pop.device;
-    let cat = |f: &dyn Fn(&Rollout) -> &[f32], r: usize, c: usize| {
-        let all: Vec<f32> = ros.iter().flat_map(|ro| f(ro).iter().copied()).collect();
-        Tensor::from_slice(&all)
-            .view([ros.len() as i64, r as i64, c as i64])
-            .to_device(dev)
-    };
-    tch::no_grad(|| {
-        let obs = cat(&|r| &r.obs, rows, od);
-        let actions = cat(&|r| &r.actions, rows, ad);
-        let last = cat(&|r| &r.last_obs, envs, od);
-        let (means, values) = pop.forward(&obs);
-        let (_, last_values) = pop.forward(&last);
-        let split = |t: &Tensor| -> Vec<Vec<f64>> {
-            (0..ros.len() as i64)
-                .map(|i| {
-                    snn::to_vec(&t.select(0, i))
-                        .into_iter()
-                        .map(f64::from)
-                        .collect()
-                })
-                .collect()
+    fn dims(&self) -> AcDims {
+        let Dims { od, ad, m } = self.dims;
+        AcDims { od, ad, m }
+    }
+
+    fn evaluate(&mut self, x: &[&[f32]], rows: usize, actor: bool, critic: bool) -> AcOutputs {
+        tch::no_grad(|| {
+            let (means, values) = self.forward_stacked(&self.rows(x, rows));
+            AcOutputs {
+                means: if actor {
+                    Self::per_agent(&means)
+                } else {
+                    Vec::new()
+                },
+                values: if critic {
+                    Self::per_agent(&values)
+                } else {
+                    Vec::new()
+                },
+            }
+        })
+    }
+
+    fn forward(&mut self, x: &[&[f32]], rows: usize, critic: bool) -> AcOutputs {
+        let (means, values) = self.forward_stacked(&self.rows(x, rows));
+        let out = AcOutputs {
+            means: Self::per_agent(&means),
+            values: if critic {
+                Self::per_agent(&values)
+            } else {
+                Vec::new()
+            },
         };
-        PopEvaluated {
-            values: split(&values),
-            last_values: split(&last_values),
-            obs,
-            actions,
-            means,
+        self.last = Some((means, critic.then_some(values)));
+        out
+    }
+
+    fn log_std(&self) -> Option<Vec<Vec<f32>>> {
+        self.log_std.as_ref().map(Self::per_agent)
+    }
+
+    fn step(&mut self, _x: &[&[f32]], rows: usize, grads: &AcGrads<'_>, step: &AdamStep<'_>) {
+        let Dims { ad, m, .. } = self.dims;
+        let Some((means, values)) = self.last.take() else {
+            return;
+        };
+        let dims: &[i64] = &[1, 2];
+        let mut loss =
+            (means * self.blocks(grads.dmean, rows, ad)).sum_dim_intlist(dims, false, Kind::Float);
+        if let (Some(v), Some(dv)) = (values, grads.dvalue) {
+            loss += (v * self.blocks(dv, rows, m)).sum_dim_intlist(dims, false, Kind::Float);
         }
-    })
-}
-
-/// One epoch's gather of every agent's shuffled rows: `orders[i]` (agent i's minibatch order,
-/// all of one length L) offset into the flattened `[N rows, C]` data, gathered in one call into
-/// `[N, L, C]`.
-pub(crate) fn gather_epoch(data: &Tensor, orders: &[Vec<i64>], rows: usize) -> Tensor {
-    let n = orders.len() as i64;
-    let len = orders[0].len() as i64;
-    let idx: Vec<i64> = orders
-        .iter()
-        .enumerate()
-        .flat_map(|(i, o)| o.iter().map(move |&r| r + (i * rows) as i64))
-        .collect();
-    let c = data.size()[2];
-    data.view([-1, c])
-        .index_select(0, &Tensor::from_slice(&idx).to_device(data.device()))
-        .view([n, len, c])
-}
-
-/// Whether two cores can train in lockstep: the same dimensions, networks and device.
-pub(crate) fn compatible(a: &Core, b: &Core) -> bool {
-    a.dims == b.dims
-        && a.hidden == b.hidden
-        && a.activation == b.activation
-        && a.device == b.device
-        && a.log_std.is_some() == b.log_std.is_some()
+        if let (Some(ls), Some(dls)) = (&self.log_std, grads.dlog_std) {
+            loss += (ls * self.blocks(dls, 1, ad)).sum_dim_intlist(dims, false, Kind::Float);
+        }
+        self.step_losses(&loss, step.max_grad_norm, step.lr);
+    }
 }
 
 /// Collects `steps` steps on each agent's own environments (`envs[i]` for `batch[i]`, with its

@@ -1,11 +1,13 @@
 //! The shared core of the off-policy learners (`sac`, `td3`): their common settings, the state
 //! besides the networks ([`Core`]: dimensions, weight, RNG, replay buffer, counters), the
-//! [`OffPolicy`] trait an algorithm implements, the one [`OffPolicyAgent`] that runs any of
-//! them as an [`Agent`], and the one training loop (random warm-up actions, one gradient update
-//! per environment step). The replay buffer is in [`crate::replay`], the twin vector critics in
-//! [`crate::critic`], save/load in [`crate::checkpoint`]. On the CPU with libtorch's vectorised
-//! kernels the loop runs the algorithm's fused form ([`crate::fused_off`]), and a lockstep
-//! population trains its agents in parallel, each by that loop.
+//! [`OffPolicy`] trait an algorithm implements, the one [`OffPolicyAgent`] that runs any of them
+//! as an [`Agent`], and the one training loop (random warm-up actions, one gradient update per
+//! environment step). The replay buffer is in [`crate::replay`], the twin vector critics in
+//! [`crate::critic`], save/load in [`crate::checkpoint`]. Each algorithm's exploration and
+//! update are written once over [`mecbench_backend::OffPolicyNets`] and run on the agent's
+//! backend: the project's CPU kernels ([`CpuOffPolicy`], taken out of the agent's stores by
+//! [`crate::fused_off`] for a `train` call; a population trains its agents in parallel, each by
+//! that loop) or libtorch's ([`OffPolicy::Pop`], one agent or a lockstep population).
 //!
 //! Design notes:
 //! - Episode ends: a true terminal (the UAV-MEC's last slot, whose index is in the observation)
@@ -17,11 +19,13 @@
 //!   the buffer non-stationary. The weight sums to one, so an entropy bonus added to every
 //!   component adds exactly once to w . Q.
 
-use crate::replay::{Batch, ReplayBuffer};
+use crate::replay::{RawBatch, ReplayBuffer};
 use crate::validate::{check_weight, invalid};
+use mecbench_backend::OffPolicyNets;
+use mecbench_kernels::off_policy::CpuOffPolicy;
 use mecbench_nn::nn::Activation;
 use mecbench_sdk::rand::Rng;
-use mecbench_sdk::{Agent, BuildContext, PluginError, SimRng, TrainReport, VecEnv};
+use mecbench_sdk::{Agent, Backend, BuildContext, PluginError, SimRng, TrainReport, VecEnv};
 use std::path::Path;
 use tch::{nn, Device, Tensor};
 
@@ -44,6 +48,7 @@ pub(crate) struct Settings {
     /// `gradient_steps`).
     pub gradient_steps: i64,
     pub inherit_replay: bool,
+    pub backend: Backend,
 }
 
 /// What both agents keep besides their networks: dimensions, weight, RNG, buffer, counters.
@@ -57,6 +62,9 @@ pub(crate) struct Core {
     pub w: Tensor,
     pub device: Device,
     pub cuda: bool,
+    /// Whether it trains by the project's CPU kernels ([`crate::fused_off`], `backend: cpu`)
+    /// or by libtorch (`backend: torch`): the learner's `backend` resolved for the device.
+    pub fused: bool,
     pub rng: SimRng,
     pub buffer: ReplayBuffer,
     /// Environment steps taken by this agent and its ancestors.
@@ -94,6 +102,11 @@ impl Core {
                 format!("{} exceeds buffer_size {}", s.batch_size, s.buffer_size),
             ));
         }
+        let fused = s
+            .backend
+            .resolve(ctx.cuda)
+            .map_err(|e| invalid(kind, "backend", e))?
+            == Backend::Cpu;
         let device = mecbench_nn::nn::device(ctx.cuda)
             .map_err(|e| invalid(kind, "device", e.to_string()))?;
         Ok(Core {
@@ -106,6 +119,7 @@ impl Core {
             weight: ctx.weight.clone(),
             device,
             cuda: ctx.cuda,
+            fused,
             rng: mecbench_sdk::rng::stream_rng(ctx.seed, "agent", 0),
             steps: 0,
             updates: 0,
@@ -133,6 +147,7 @@ impl Core {
             w: weight_tensor(weight, self.device),
             device: self.device,
             cuda: self.cuda,
+            fused: self.fused,
             rng: mecbench_sdk::rng::stream_rng(seed, "agent", 0),
             buffer: if replay && self.s.inherit_replay {
                 self.buffer.clone()
@@ -159,13 +174,12 @@ impl Core {
 pub(crate) trait OffPolicy: Send + Sized + 'static {
     /// The learner's tag, for messages and saved files.
     const NAME: &'static str;
-    /// Exploration actions (`[n, act_dim]`, in [-1, 1]) for observations `[n, obs_dim]`; called
-    /// without gradient tracking.
+    /// Exploration actions (`[n, act_dim]`, in [-1, 1]) for observations `[n, obs_dim]`, by
+    /// libtorch without gradient tracking: [`Agent::act`]'s (training explores by
+    /// [`OffPolicy::explore_on`]).
     fn explore(&mut self, core: &mut Core, obs: &Tensor) -> Tensor;
     /// The deterministic actions for observations `[n, obs_dim]` (without gradient tracking).
     fn deterministic(&self, core: &Core, obs: &Tensor) -> Tensor;
-    /// One gradient update on `batch`; returns the losses by name.
-    fn update(&mut self, core: &mut Core, batch: &Batch) -> Vec<(&'static str, f64)>;
     /// A copy of the networks (parameters; fresh optimiser states) for the agent of `core`.
     fn copy(&self, core: &Core) -> Result<Self, PluginError>;
     /// The parameter stores saved, by file name, in a fixed order.
@@ -180,36 +194,45 @@ pub(crate) trait OffPolicy: Send + Sized + 'static {
     }
     /// Takes back what [`OffPolicy::extra`] saved.
     fn restore(&mut self, _extra: &serde_json::Value) {}
-    /// The algorithm taken out of libtorch for a fused `train` call ([`crate::fused_off`]).
-    type Fused: crate::fused_off::FusedOff;
-    /// Reads the networks and optimiser states into the fused form.
-    fn fuse(&self, core: &Core) -> Result<Self::Fused, PluginError>;
-    /// Writes the fused form's trained state back.
-    fn unfuse(&mut self, fused: &Self::Fused) -> Result<(), PluginError>;
-    /// The networks of N agents trained in lockstep, stacked ([`crate::offpolicy_lockstep`]).
-    type Pop;
+    /// Reads the networks and optimiser states into the CPU backend for a `train` call.
+    fn fuse(&self, core: &Core) -> Result<CpuOffPolicy, PluginError>;
+    /// Writes the CPU backend's trained state back.
+    fn unfuse(&mut self, nets: &CpuOffPolicy) -> Result<(), PluginError>;
+    /// The libtorch backend: the networks of N agents stacked ([`crate::offpolicy_lockstep`]).
+    type Pop: OffPolicyNets;
     /// Whether the agent of `self` and `core` and that of `other` and `other_core` can train
     /// in lockstep (the same config and counters, stackable networks).
     fn lockstep_with(&self, core: &Core, other: &Self, other_core: &Core) -> bool;
-    /// The stacked networks and optimiser states of `batch` (agents [`OffPolicy::lockstep_with`]
-    /// accepted).
+    /// The stacked networks and optimiser states of `batch` (one agent, or agents
+    /// [`OffPolicy::lockstep_with`] accepted).
     fn gather(batch: &[&mut OffPolicyAgent<Self>]) -> Result<Self::Pop, PluginError>;
     /// Copies the trained population back into `batch` (the order of [`OffPolicy::gather`]).
     fn scatter(pop: &Self::Pop, batch: &mut [&mut OffPolicyAgent<Self>]);
-    /// [`OffPolicy::explore`] of every agent, `[N, n, obs_dim]` -> `[N, n, act_dim]`, each
-    /// agent's noise from its own RNG.
-    fn explore_pop(
-        pop: &Self::Pop,
+    /// The algorithm's exploration for every agent of `batch` on any backend (`nets`, the
+    /// agents' networks): actions `n x act_dim` in [-1, 1] for each agent's observations
+    /// `obs[i]` (`n x obs_dim`) into `out[i]`, each agent's noise from its own RNG.
+    fn explore_on<N: OffPolicyNets>(
+        nets: &mut N,
         batch: &mut [&mut OffPolicyAgent<Self>],
-        obs: &Tensor,
-    ) -> Tensor;
-    /// [`OffPolicy::update`] of every agent on its own minibatch (`b`'s tensors `[N, B, ...]`);
-    /// each agent's losses.
-    fn update_pop(
-        pop: &mut Self::Pop,
+        obs: &[&[f32]],
+        n: usize,
+        out: &mut [&mut [f32]],
+    );
+    /// The algorithm's one gradient update of every agent of `batch` on its own minibatch
+    /// `b[i]`, on any backend; each agent's losses by name.
+    fn update_on<N: OffPolicyNets>(
+        nets: &mut N,
         batch: &mut [&mut OffPolicyAgent<Self>],
-        b: &Batch,
+        b: &[&RawBatch],
     ) -> Vec<Vec<(&'static str, f64)>>;
+    /// Libtorch's training of `batch` in lockstep (agents [`OffPolicy::lockstep_with`]
+    /// accepted), `iterations` iterations on `envs[k]` for `batch[k]`; each agent's report. The
+    /// algorithms run [`crate::offpolicy_lockstep::train`], which builds on this module.
+    fn train_lockstep(
+        batch: &mut [&mut OffPolicyAgent<Self>],
+        envs: &mut [VecEnv],
+        iterations: usize,
+    ) -> Result<Vec<TrainReport>, PluginError>;
 }
 
 /// The agent of every off-policy learner: the algorithm `A` (config, networks, optimisers) and
@@ -297,7 +320,7 @@ impl<A: OffPolicy> Agent for OffPolicyAgent<A> {
     /// Libtorch's lockstep path batches the agents; the fused path runs each agent's own
     /// computation (see `train_lockstep`).
     fn lockstep_batches(&self) -> bool {
-        !crate::fused::fused_update(self.core.device)
+        !self.core.fused
     }
 
     /// The agents in lockstep ([`crate::offpolicy_lockstep`]) where they can run as one (the
@@ -325,7 +348,7 @@ impl<A: OffPolicy> Agent for OffPolicyAgent<A> {
             rest.push(a);
         }
         let mut batch: Vec<&mut Self> = std::iter::once(self).chain(rest).collect();
-        if crate::fused::fused_update(batch[0].core.device) {
+        if batch[0].core.fused {
             // Each agent's fused training is its own computation: the population runs them
             // on the thread pool, and each ends as it would alone.
             use rayon::prelude::*;
@@ -337,9 +360,7 @@ impl<A: OffPolicy> Agent for OffPolicyAgent<A> {
                     .collect(),
             );
         }
-        Some(crate::offpolicy_lockstep::train(
-            &mut batch, envs, iterations,
-        ))
+        Some(A::train_lockstep(&mut batch, envs, iterations))
     }
 }
 
@@ -353,38 +374,39 @@ pub(crate) fn train<A: OffPolicy>(
     envs: &mut VecEnv,
     iterations: usize,
 ) -> Result<TrainReport, PluginError> {
-    let fused = crate::fused::fused_update(agent.core.device);
+    let fused = agent.core.fused;
     train_by(agent, envs, iterations, fused)
 }
 
-/// [`train`] by the fused path ([`crate::fused_off`]) or by libtorch's: the networks are taken
-/// out of libtorch for the call and written back at its end, also when it fails.
+/// [`train`] on the CPU backend (`fused`: [`crate::fused_off`]) or on libtorch's (the agent a
+/// population of one): the networks are taken out of the agent's stores for the call and
+/// written back at its end, also when it fails.
 pub(crate) fn train_by<A: OffPolicy>(
     agent: &mut OffPolicyAgent<A>,
     envs: &mut VecEnv,
     iterations: usize,
     fused: bool,
 ) -> Result<TrainReport, PluginError> {
-    let mut f = if fused {
-        Some(agent.algo.fuse(&agent.core)?)
+    if fused {
+        let mut nets = agent.algo.fuse(&agent.core)?;
+        let out = train_loop(agent, envs, iterations, &mut nets);
+        agent.algo.unfuse(&nets)?;
+        out
     } else {
-        None
-    };
-    let out = train_loop(agent, envs, iterations, f.as_mut());
-    if let Some(f) = &f {
-        agent.algo.unfuse(f)?;
+        let mut pop = A::gather(&[&mut *agent])?;
+        let out = train_loop(agent, envs, iterations, &mut pop);
+        A::scatter(&pop, &mut [&mut *agent]);
+        out
     }
-    out
 }
 
-fn train_loop<A: OffPolicy>(
+fn train_loop<A: OffPolicy, N: OffPolicyNets>(
     agent: &mut OffPolicyAgent<A>,
     envs: &mut VecEnv,
     iterations: usize,
-    mut fused: Option<&mut A::Fused>,
+    nets: &mut N,
 ) -> Result<TrainReport, PluginError> {
-    use crate::fused_off::FusedOff;
-    let mut raw = crate::replay::RawBatch::default();
+    let mut raw = RawBatch::default();
     let n = envs.len();
     let (od, ad, m) = (envs.obs_dim(), envs.act_dim(), envs.num_objectives());
     {
@@ -415,12 +437,8 @@ fn train_loop<A: OffPolicy>(
             let warm = agent.core.steps < agent.core.s.learning_starts as u64;
             if warm {
                 agent.core.random_actions(&mut actions);
-            } else if let Some(f) = fused.as_deref_mut() {
-                f.explore(&mut agent.core, &obs, n, &mut actions);
             } else {
-                let x = mecbench_nn::nn::matrix(&obs, n, od, agent.core.device);
-                let a = tch::no_grad(|| agent.algo.explore(&mut agent.core, &x));
-                actions.copy_from_slice(&mecbench_nn::nn::to_vec(&a));
+                A::explore_on(nets, &mut [&mut *agent], &[&obs], n, &mut [&mut actions]);
             }
             envs.step_into(&actions, &mut rewards, &mut dones);
             let c = &mut agent.core;
@@ -464,14 +482,11 @@ fn train_loop<A: OffPolicy>(
                 let c = &mut agent.core;
                 c.updates += 1;
                 let updates = c.updates;
-                let losses = if let Some(f) = fused.as_deref_mut() {
-                    let idx = c.buffer.sample_indices(&mut c.rng, c.s.batch_size);
-                    c.buffer.gather_raw(&idx, &mut raw);
-                    f.update(&mut agent.core, &raw)
-                } else {
-                    let batch = c.buffer.sample(&mut c.rng, c.s.batch_size, c.device);
-                    agent.algo.update(&mut agent.core, &batch)
-                };
+                let idx = c.buffer.sample_indices(&mut c.rng, c.s.batch_size);
+                c.buffer.gather_raw(&idx, &mut raw);
+                let losses = A::update_on(nets, &mut [&mut *agent], &[&raw])
+                    .pop()
+                    .unwrap_or_default();
                 for (name, v) in &losses {
                     if !v.is_finite() {
                         return Err(PluginError::Training(format!(
@@ -544,15 +559,15 @@ mod tests {
         let mut ret = 0.0;
         let mut losses = Vec::new();
         for _ in 0..2 {
-            // By libtorch's update, whose numbers these are (the fused one agrees to float
-            // tolerance: `fused_off`'s tests).
+            // By the CPU backend, whose numbers these are (libtorch's agrees to float
+            // tolerance: `fused_off`'s and `backends`' tests).
             let any = a.as_any_mut().unwrap();
             let rep = if any.is::<crate::sac::SacAgent>() {
                 let s = any.downcast_mut::<crate::sac::SacAgent>().unwrap();
-                super::train_by(s, &mut envs, 1, false)
+                super::train_by(s, &mut envs, 1, true)
             } else {
                 let t = any.downcast_mut::<crate::td3::Td3Agent>().unwrap();
-                super::train_by(t, &mut envs, 1, false)
+                super::train_by(t, &mut envs, 1, true)
             }
             .unwrap();
             ret += rep.episode_returns.iter().flatten().sum::<f64>();
@@ -566,13 +581,14 @@ mod tests {
     }
 
     /// SAC and TD3 on Pendulum (two env copies) and on the two-objective bandit (w = (0.3,
-    /// 0.7)), fixed seeds: the numbers the learners gave before they shared one agent type
-    /// (printed by this test's first version, on commit 01c370e), so that the refactoring is
-    /// shown to change no arithmetic. They are exact on the CPU they were printed on (AVX-512
-    /// kernels of libtorch, one thread); another CPU takes other kernels (this test runs
-    /// outside the reproducible mode), whose rounding moved case 2's values by at most 3e-9
-    /// on an AVX2 EPYC (4e-9 relative for the fingerprints, 5e-8 for a loss of 0.035). So each
-    /// value is compared to 1e-7 relative plus 1e-9 absolute.
+    /// 0.7)), fixed seeds, on the CPU backend: the numbers that show a refactoring changes no
+    /// arithmetic. First printed by libtorch's update (commit 01c370e, before the learners shared
+    /// one agent type); since issue 35 (one update per algorithm over the backends) by the CPU
+    /// backend, whose every record that change left bit for bit (the same suite run by the
+    /// binaries before and after it). They are exact on the CPU they were printed on; another
+    /// CPU's kernels (outside the reproducible mode) round differently, by a few 1e-9 relative
+    /// as measured for libtorch's. So each value is compared to 1e-7 relative plus 1e-9
+    /// absolute.
     #[test]
     fn sac_and_td3_train_as_before_the_shared_agent() {
         let cases = [
@@ -585,69 +601,69 @@ mod tests {
         let expected: [(Vec<f64>, f64, Vec<f64>); 4] = [
             (
                 vec![
-                    3.6544102254492827,
-                    25.780492702131596,
-                    29.131954639044125,
-                    196.0170935052447,
-                    15.229225922608748,
-                    98.5301651256159,
+                    3.65441025135533,
+                    25.78049312400617,
+                    29.131954980955925,
+                    196.01709525979823,
+                    15.229226352181286,
+                    98.53016755799763,
                     -0.07150565832853317,
                     -0.07150565832853317,
                 ],
                 0.0,
                 vec![
-                    30.202719459533693,
-                    0.8203854771206777,
-                    -0.08180518671870232,
+                    30.202720739993346,
+                    0.8203854033785561,
+                    -0.08180518590717678,
                     0.9524032179514567,
                 ],
             ),
             (
                 vec![
-                    5.062202669825638,
-                    36.87251106760232,
-                    4.3337239777174545,
-                    31.06628188707691,
-                    27.41304459539242,
-                    216.81646794104017,
-                    11.26330070343829,
-                    104.31698540156503,
+                    5.062202587432694,
+                    36.87251049792394,
+                    4.333724025636911,
+                    31.066283302614465,
+                    27.413044235145207,
+                    216.81646465917584,
+                    11.263300854625413,
+                    104.31698625991703,
                 ],
                 0.0,
-                vec![41.90626345316569, 0.5575781402985255],
+                vec![41.906263994904776, 0.5575781397463289],
             ),
             (
                 vec![
-                    0.698884395416826,
-                    8.720789591316134,
-                    0.1319195474497974,
-                    -10.00433698296547,
-                    0.6886605934705585,
-                    -7.198658789740875,
+                    0.6988843586295843,
+                    8.720789420418441,
+                    0.13191950088366866,
+                    -10.004337970167398,
+                    0.6886606097687036,
+                    -7.1986589001026005,
                     -0.030327647924423218,
                     -0.030327647924423218,
                 ],
-                -142.94216653816108,
+                -142.94217222392206,
                 vec![
-                    2.0537743975718814,
-                    -0.5059293622771899,
-                    -0.03457301557064056,
-                    0.9791200627883275,
+                    2.053774537010655,
+                    -0.5059293580202696,
+                    -0.03457301595346653,
+                    0.9791200617949168,
                 ],
             ),
             (
                 vec![
-                    0.7771095931529999,
-                    5.469272051006556,
-                    0.598909615073353,
-                    4.489370161551051,
-                    0.8828276190906763,
-                    12.730288507416844,
-                    1.5702518125763163,
-                    16.519180041970685,
+                    0.7771095968782902,
+                    5.469272080808878,
+                    0.5989096597768366,
+                    4.489370431401767,
+                    0.882827646099031,
+                    12.730288815684617,
+                    1.5702517312020063,
+                    16.51917956606485,
                 ],
-                -54.4626700264719,
-                vec![0.4701703512420257, -0.014791692917545637],
+                -54.462671273988924,
+                vec![0.4701703586576465, -0.014791687702139218],
             ),
         ];
         for (i, yaml) in cases.iter().enumerate() {

@@ -1,8 +1,12 @@
-//! Several off-policy agents of one learner trained in lockstep (the framework's tasks of one
-//! generation): their actors, critics, target networks and optimiser states are stacked along
-//! a new first dimension ([`Stack`]), so that each layer of all N agents is one batched product
-//! (`baddbmm`), when acting and in every forward, backward and optimiser call of the update;
-//! the results are copied back into each agent at the end of the call.
+//! The libtorch backend of the off-policy learners ([`TorchOff`], an
+//! [`mecbench_backend::OffPolicyNets`]) and several agents of one learner trained on it in
+//! lockstep (the framework's tasks of one generation): their actors, critics, target networks
+//! and optimiser states are stacked along a new first dimension ([`Stack`]), so that each layer
+//! of all N agents is one batched product (`baddbmm`), when acting and in every forward,
+//! backward and optimiser call of the update; the results are copied back into each agent at
+//! the end of the call. One agent trained on libtorch is a population of one. The algorithms'
+//! exploration and update (`sac.rs`, `td3.rs`) are the same code on this backend and on the
+//! CPU's; only the networks' passes, autograd and Adam are libtorch's here.
 //!
 //! Each agent keeps its own arithmetic: its own weights (member i of every stacked variable;
 //! twin critics as members 2i and 2i + 1), its own weight vector w, its own replay buffer and
@@ -10,7 +14,7 @@
 //! are drawn from it in the order its training alone draws them), its own losses (the
 //! population's loss is the sum of the agents' losses, so each agent's gradient is its own
 //! loss's) and its own Adam state (Adam is elementwise; all agents share the step count and
-//! step size). What differs from training alone is only the rounding of the batched products
+//! step size); the loss heads run on the host for each agent's rows. What differs from training alone is only the rounding of the batched products
 //! and reductions, so an agent trained in the population ends with the weights it gets alone
 //! to float tolerance (tested in `sac` and `td3`).
 //!
@@ -22,9 +26,10 @@
 
 use crate::critic::TwinCritic;
 use crate::offpolicy::{Core, OffPolicy, OffPolicyAgent};
-use crate::replay::Batch;
+use crate::replay::RawBatch;
+use mecbench_backend::{Blocks, OffDims, OffPolicyNets};
 use mecbench_nn::nn::{self as snn, Activation};
-use mecbench_nn::optim::{FlatAdam, FlatStore};
+use mecbench_nn::optim::{soft_update_flat, FlatAdam, FlatStore};
 use mecbench_sdk::{PluginError, TrainReport, VecEnv};
 use std::collections::HashMap;
 use tch::nn::VarStore;
@@ -199,7 +204,7 @@ pub(crate) type Layers = Vec<(Tensor, Tensor)>;
 
 /// The same layers without gradient tracking (frozen critics: no parameter gradients), sharing
 /// the values.
-pub(crate) fn detached(layers: &Layers) -> Layers {
+fn detached(layers: &Layers) -> Layers {
     layers
         .iter()
         .map(|(w, b)| (w.detach(), b.detach()))
@@ -212,7 +217,7 @@ pub(crate) fn forward(layers: &Layers, x: &Tensor, act: Activation) -> Tensor {
 }
 
 /// N agents' twin critics on their own rows: (Q1, Q2), each `[N, B, m]`.
-pub(crate) fn twin_forward(
+fn twin_forward(
     layers: &Layers,
     obs: &Tensor,
     act: &Tensor,
@@ -230,48 +235,6 @@ pub(crate) fn twin_forward(
     (y.select(1, 0), y.select(1, 1))
 }
 
-/// Each agent's weighted value w_i . Q: `[N, B, m]` with weights `[N, m, 1]` -> `[N, B]`.
-pub(crate) fn weighted(q: &Tensor, w: &Tensor) -> Tensor {
-    q.bmm(w).squeeze_dim(2)
-}
-
-/// Per agent and sample, the twin whose weighted value is smaller (Q1 on ties): `[N, B, m]`.
-pub(crate) fn twin_min(q1: &Tensor, q2: &Tensor, w: &Tensor) -> Tensor {
-    let pick1 = weighted(q1, w).le_tensor(&weighted(q2, w)).unsqueeze(2);
-    q1.where_self(&pick1, q2)
-}
-
-/// Each agent's twin critic loss ([`crate::critic::critic_loss`] per agent): `[N]`.
-pub(crate) fn critic_losses(q1: &Tensor, q2: &Tensor, y: &Tensor) -> Tensor {
-    let l = |q: &Tensor| {
-        (q - y)
-            .square()
-            .sum_dim_intlist(-1, false, Kind::Float)
-            .mean_dim(1, false, Kind::Float)
-    };
-    (l(q1) + l(q2)) * 0.5
-}
-
-/// The agents' weights as `[N, m, 1]`.
-pub(crate) fn weights(cores: &[&Core], device: Device) -> Tensor {
-    let w: Vec<f32> = cores
-        .iter()
-        .flat_map(|c| c.weight.iter().map(|&x| x as f32))
-        .collect();
-    Tensor::from_slice(&w)
-        .view([cores.len() as i64, cores[0].m as i64, 1])
-        .to_device(device)
-}
-
-/// The agents' standard normal draws, `rows x cols` each from its own RNG: `[N, rows, cols]`.
-pub(crate) fn normals<A>(batch: &mut [&mut OffPolicyAgent<A>], rows: usize, cols: usize) -> Tensor {
-    let parts: Vec<Tensor> = batch
-        .iter_mut()
-        .map(|a| snn::normal_tensor(&mut a.core.rng, rows, cols, a.core.device))
-        .collect();
-    Tensor::stack(&parts, 0)
-}
-
 /// Whether agents of two cores can train in lockstep: the same settings, dimensions and
 /// device, the same counters and equally full replay buffers.
 pub(crate) fn compatible(a: &Core, b: &Core) -> bool {
@@ -287,28 +250,285 @@ pub(crate) fn stackable(c: &TwinCritic) -> bool {
     matches!(c, TwinCritic::Stacked(_))
 }
 
-/// Every agent's minibatch, sampled from its own buffer with its own RNG (as alone), stacked:
-/// `[N, B, ...]`.
-fn sample_all<A>(batch: &mut [&mut OffPolicyAgent<A>]) -> Batch {
-    let parts: Vec<Batch> = batch
-        .iter_mut()
-        .map(|a| {
-            let c = &mut a.core;
-            c.buffer.sample(&mut c.rng, c.s.batch_size, Device::Cpu)
+/// Zeroes the gradients of a trained stack, back-propagates the sum of the agents' `losses`
+/// and takes one Adam step.
+fn step(stack: &mut Stack, losses: &Tensor) {
+    if let Some(opt) = stack.opt.as_mut() {
+        opt.zero_grad();
+        losses.sum(Kind::Float).backward();
+        opt.step();
+    }
+}
+
+/// The twin critics' layers: one stack of 2 N members (agent i's twins 2i and 2i + 1), or,
+/// for one agent whose critics are two networks ([`TwinCritic::Pair`]), each twin's own.
+enum Twin {
+    Stacked(Layers),
+    Pair(Layers, Layers),
+}
+
+impl Twin {
+    fn of(stack: &Stack, depth: usize) -> Result<Twin, PluginError> {
+        if stack.vars.contains_key("q.l0.weight") {
+            Ok(Twin::Stacked(stack.twin_layers("q", depth)?))
+        } else {
+            Ok(Twin::Pair(
+                stack.linear_layers("q1", depth)?,
+                stack.linear_layers("q2", depth)?,
+            ))
+        }
+    }
+
+    fn detached(&self) -> Twin {
+        match self {
+            Twin::Stacked(l) => Twin::Stacked(detached(l)),
+            Twin::Pair(a, b) => Twin::Pair(detached(a), detached(b)),
+        }
+    }
+
+    /// (Q1, Q2) of each agent's rows, `[N, B, m]` each.
+    fn forward(&self, obs: &Tensor, act: &Tensor, a: Activation) -> (Tensor, Tensor) {
+        match self {
+            Twin::Stacked(l) => twin_forward(l, obs, act, a),
+            Twin::Pair(l1, l2) => {
+                let x = Tensor::cat(&[obs, act], 2);
+                (forward(l1, &x, a), forward(l2, &x, a))
+            }
+        }
+    }
+}
+
+/// The stacked stores [`TorchOff::new`] trains: the actor, its target (TD3), the twin critics,
+/// their target, the log-temperature (SAC).
+pub(crate) struct TorchParts {
+    pub actor: Stack,
+    pub actor_target: Option<Stack>,
+    pub critic: Stack,
+    pub target: Stack,
+    pub alpha: Option<Stack>,
+}
+
+/// The libtorch backend of [`OffPolicyNets`]: N agents' networks stacked ([`Stack`]), each
+/// layer of all of them one batched product, on the CPU or CUDA; backward by libtorch's
+/// autograd from the heads' output gradients (the surrogate loss sum(out * dout) per agent has
+/// exactly those gradients), and the action gradient through the frozen critics by autograd
+/// with respect to the action input. One agent is a population of one (its critics may then
+/// be two networks).
+pub(crate) struct TorchOff {
+    n: usize,
+    dims: OffDims,
+    act: Activation,
+    device: Device,
+    /// The stacked stores (copied back into the agents by the algorithms' `scatter`).
+    pub parts: TorchParts,
+    actor_l: Layers,
+    actor_target_l: Option<Layers>,
+    critic_l: Twin,
+    critic_frozen: Twin,
+    target_l: Twin,
+    /// `[N, 1]`.
+    log_alpha: Option<Tensor>,
+    /// The outputs of the last training forward passes, with their graphs.
+    last_actor: Option<Tensor>,
+    last_critic: Option<(Tensor, Tensor)>,
+    /// The frozen critics' action input (a leaf) and outputs.
+    last_frozen: Option<(Tensor, Vec<Tensor>)>,
+}
+
+impl TorchOff {
+    /// The backend over `parts` for agents like `core` whose actors give `actor_out` values a
+    /// row.
+    pub fn new(parts: TorchParts, core: &Core, actor_out: usize) -> Result<TorchOff, PluginError> {
+        let depth = core.s.hidden.len() + 1;
+        let critic_l = Twin::of(&parts.critic, depth)?;
+        let n = parts
+            .actor
+            .vars
+            .values()
+            .next()
+            .map_or(0, |t| t.size()[0] as usize);
+        Ok(TorchOff {
+            n,
+            dims: OffDims {
+                od: core.obs_dim,
+                ad: core.act_dim,
+                m: core.m,
+                actor_out,
+            },
+            act: core.s.activation,
+            device: core.device,
+            actor_l: parts.actor.linear_layers("pi", depth)?,
+            actor_target_l: match &parts.actor_target {
+                Some(t) => Some(t.linear_layers("pi", depth)?),
+                None => None,
+            },
+            critic_frozen: critic_l.detached(),
+            critic_l,
+            target_l: Twin::of(&parts.target, depth)?,
+            log_alpha: match &parts.alpha {
+                Some(a) => Some(a.get("log_alpha")?),
+                None => None,
+            },
+            parts,
+            last_actor: None,
+            last_critic: None,
+            last_frozen: None,
         })
-        .collect();
-    let dev = batch[0].core.device;
-    let stack = |f: &dyn Fn(&Batch) -> &Tensor| {
-        let v: Vec<&Tensor> = parts.iter().map(f).collect();
-        Tensor::stack(&v, 0).to_device(dev)
-    };
-    Batch {
-        obs: stack(&|b| &b.obs),
-        act: stack(&|b| &b.act),
-        rew: stack(&|b| &b.rew),
-        next_obs: stack(&|b| &b.next_obs),
-        done: stack(&|b| &b.done),
-        len: parts[0].len,
+    }
+
+    /// Each agent's rows `x[i]` (`rows x w`) as one `[N, rows, w]` tensor on the device.
+    fn rows(&self, x: &[&[f32]], rows: usize, w: usize) -> Tensor {
+        let all: Vec<f32> = x.iter().flat_map(|r| r.iter().copied()).collect();
+        Tensor::from_slice(&all)
+            .view([x.len() as i64, rows as i64, w as i64])
+            .to_device(self.device)
+    }
+
+    /// Host blocks, one per agent, as an `[N, rows, w]` tensor on the device.
+    fn blocks(&self, g: &[Vec<f32>], rows: usize, w: usize) -> Tensor {
+        let x: Vec<&[f32]> = g.iter().map(Vec::as_slice).collect();
+        self.rows(&x, rows, w)
+    }
+
+    /// A `[N, ...]` tensor as one host block per agent.
+    fn per_agent(t: &Tensor) -> Blocks {
+        (0..t.size()[0])
+            .map(|i| snn::to_vec(&t.select(0, i)))
+            .collect()
+    }
+
+    fn inputs(&self, obs: &[&[f32]], act: &[&[f32]], rows: usize) -> (Tensor, Tensor) {
+        let OffDims { od, ad, .. } = self.dims;
+        (self.rows(obs, rows, od), self.rows(act, rows, ad))
+    }
+}
+
+/// Each agent's sum of `y * dy` over its rows and columns: `[N]`.
+fn surrogate(y: &Tensor, dy: &Tensor) -> Tensor {
+    (y * dy).sum_dim_intlist(&[1i64, 2][..], false, Kind::Float)
+}
+
+impl OffPolicyNets for TorchOff {
+    fn agents(&self) -> usize {
+        self.n
+    }
+
+    fn dims(&self) -> OffDims {
+        self.dims
+    }
+
+    fn actor_forward(&mut self, obs: &[&[f32]], rows: usize) -> Blocks {
+        let y = forward(&self.actor_l, &self.rows(obs, rows, self.dims.od), self.act);
+        let out = Self::per_agent(&y);
+        self.last_actor = Some(y);
+        out
+    }
+
+    fn actor_evaluate(&mut self, obs: &[&[f32]], rows: usize, target: bool) -> Blocks {
+        let layers = if target {
+            self.actor_target_l
+                .as_ref()
+                .expect("this agent has no target actor")
+        } else {
+            &self.actor_l
+        };
+        tch::no_grad(|| {
+            Self::per_agent(&forward(
+                layers,
+                &self.rows(obs, rows, self.dims.od),
+                self.act,
+            ))
+        })
+    }
+
+    fn actor_step(&mut self, _obs: &[&[f32]], rows: usize, dy: &[Vec<f32>]) {
+        if let Some(y) = self.last_actor.take() {
+            let loss = surrogate(&y, &self.blocks(dy, rows, self.dims.actor_out));
+            step(&mut self.parts.actor, &loss);
+        }
+    }
+
+    fn target_critics(&mut self, obs: &[&[f32]], act: &[&[f32]], rows: usize) -> [Blocks; 2] {
+        tch::no_grad(|| {
+            let (o, a) = self.inputs(obs, act, rows);
+            let (q1, q2) = self.target_l.forward(&o, &a, self.act);
+            [Self::per_agent(&q1), Self::per_agent(&q2)]
+        })
+    }
+
+    fn critic_forward(&mut self, obs: &[&[f32]], act: &[&[f32]], rows: usize) -> [Blocks; 2] {
+        let (o, a) = self.inputs(obs, act, rows);
+        let (q1, q2) = self.critic_l.forward(&o, &a, self.act);
+        let out = [Self::per_agent(&q1), Self::per_agent(&q2)];
+        self.last_critic = Some((q1, q2));
+        out
+    }
+
+    fn critic_step(&mut self, _obs: &[&[f32]], _act: &[&[f32]], rows: usize, dq: &[Blocks; 2]) {
+        if let Some((q1, q2)) = self.last_critic.take() {
+            let m = self.dims.m;
+            let loss = surrogate(&q1, &self.blocks(&dq[0], rows, m))
+                + surrogate(&q2, &self.blocks(&dq[1], rows, m));
+            step(&mut self.parts.critic, &loss);
+        }
+    }
+
+    fn critic_frozen(
+        &mut self,
+        obs: &[&[f32]],
+        act: &[&[f32]],
+        rows: usize,
+        twins: usize,
+    ) -> Vec<Blocks> {
+        let (o, a) = self.inputs(obs, act, rows);
+        let a = a.set_requires_grad(true);
+        let (q1, q2) = self.critic_frozen.forward(&o, &a, self.act);
+        let mut qs = vec![q1, q2];
+        qs.truncate(twins);
+        let out = qs.iter().map(Self::per_agent).collect();
+        self.last_frozen = Some((a, qs));
+        out
+    }
+
+    fn action_grad(&mut self, rows: usize, dq: &[Blocks]) -> Blocks {
+        let Some((a, qs)) = self.last_frozen.take() else {
+            return Vec::new();
+        };
+        let m = self.dims.m;
+        let loss = qs
+            .iter()
+            .zip(dq)
+            .map(|(q, d)| surrogate(q, &self.blocks(d, rows, m)).sum(Kind::Float))
+            .reduce(|x, y| x + y)
+            .expect("one twin at least");
+        let g = Tensor::run_backward(&[loss], &[&a], false, false);
+        Self::per_agent(&g[0])
+    }
+
+    fn soft_update_critics(&mut self, tau: f64) {
+        soft_update_flat(self.parts.target.params(), self.parts.critic.params(), tau);
+    }
+
+    fn soft_update_actor(&mut self, tau: f64) {
+        if let Some(t) = &self.parts.actor_target {
+            soft_update_flat(t.params(), self.parts.actor.params(), tau);
+        }
+    }
+
+    fn log_alpha(&self) -> Vec<f32> {
+        self.log_alpha.as_ref().map(snn::to_vec).unwrap_or_default()
+    }
+
+    fn alpha_step(&mut self, grad: &[f32]) {
+        if let (Some(la), Some(alpha)) = (&self.log_alpha, self.parts.alpha.as_mut()) {
+            let g = Tensor::from_slice(grad)
+                .view([grad.len() as i64, 1])
+                .to_device(self.device);
+            step(
+                alpha,
+                &(la * g).sum_dim_intlist(&[1i64][..], false, Kind::Float),
+            );
+        }
     }
 }
 
@@ -336,7 +556,7 @@ pub(crate) fn train<A: OffPolicy>(
     }
     let mut pop = A::gather(batch)?;
     let s = batch[0].core.s.clone();
-    let dev = batch[0].core.device;
+    let mut raws = vec![RawBatch::default(); k];
     let mut reports = vec![TrainReport::default(); k];
     let mut obs = vec![0f32; k * n * od];
     let mut actions = vec![0f32; k * n * ad];
@@ -356,11 +576,9 @@ pub(crate) fn train<A: OffPolicy>(
                         .random_actions(&mut actions[i * n * ad..(i + 1) * n * ad]);
                 }
             } else {
-                let x = Tensor::from_slice(&obs)
-                    .view([k as i64, n as i64, od as i64])
-                    .to_device(dev);
-                let a = tch::no_grad(|| A::explore_pop(&pop, batch, &x));
-                actions.copy_from_slice(&snn::to_vec(&a));
+                let x: Vec<&[f32]> = obs.chunks_exact(n * od).collect();
+                let mut out: Vec<&mut [f32]> = actions.chunks_exact_mut(n * ad).collect();
+                A::explore_on(&mut pop, batch, &x, n, &mut out);
             }
             for (i, (a, e)) in batch.iter_mut().zip(envs.iter_mut()).enumerate() {
                 let (o, act) = (
@@ -408,8 +626,14 @@ pub(crate) fn train<A: OffPolicy>(
                 for a in batch.iter_mut() {
                     a.core.updates += 1;
                 }
-                let b = sample_all(batch);
-                let losses = A::update_pop(&mut pop, batch, &b);
+                // Every agent's minibatch, from its own buffer with its own RNG (as alone).
+                for (a, raw) in batch.iter_mut().zip(raws.iter_mut()) {
+                    let c = &mut a.core;
+                    let idx = c.buffer.sample_indices(&mut c.rng, c.s.batch_size);
+                    c.buffer.gather_raw(&idx, raw);
+                }
+                let b: Vec<&RawBatch> = raws.iter().collect();
+                let losses = A::update_on(&mut pop, batch, &b);
                 let updates = batch[0].core.updates;
                 for (sum, l) in sums.iter_mut().zip(losses) {
                     if let Some((name, v)) = l.iter().find(|(_, v)| !v.is_finite()) {

@@ -2,16 +2,16 @@
 //! algorithm implements (its config, exploration sigma and update), the one [`OnPolicyAgent`]
 //! that runs any of them as an [`Agent`], and the [`Core`] state they share: the actor-critic
 //! with a vector critic ([`crate::policy`]), normalisers ([`crate::normalise`]), the agent's
-//! RNG and weight, building a fresh agent and a child, and acting. Rollouts are in
-//! [`crate::rollout`], advantages in [`crate::advantage`], save/load in [`crate::checkpoint`].
+//! RNG and weight, building a fresh agent and a child, acting, and whether two agents can train
+//! in lockstep ([`crate::lockstep`]). Rollouts are in [`crate::rollout`], advantages in
+//! [`crate::advantage`], save/load in [`crate::checkpoint`].
 
-use crate::lockstep;
 use crate::normalise::{Normalisers, OBS_CLIP};
 use crate::policy::{ActorCritic, CpuMlp, Dims};
 use crate::validate::invalid;
 use mecbench_nn::nn::{self as snn, Activation};
 use mecbench_nn::optim::FlatAdam;
-use mecbench_sdk::{Agent, BuildContext, PluginError, SimRng, TrainReport, VecEnv};
+use mecbench_sdk::{Agent, Backend, BuildContext, PluginError, SimRng, TrainReport, VecEnv};
 use std::any::Any;
 use std::path::Path;
 use tch::nn::VarStore;
@@ -145,7 +145,7 @@ impl<A: OnPolicy> Agent for OnPolicyAgent<A> {
     /// Libtorch's lockstep path batches the agents; the fused path runs each agent's own
     /// computation (see `train_lockstep`).
     fn lockstep_batches(&self) -> bool {
-        !crate::fused::fused_update(self.core.device)
+        !self.core.fused
     }
 
     fn train_lockstep(
@@ -164,7 +164,7 @@ impl<A: OnPolicy> Agent for OnPolicyAgent<A> {
         for o in others.iter_mut() {
             let a = o.as_any_mut()?.downcast_mut::<Self>()?;
             let fits = self.algo.lockstep_with(&a.algo)
-                && lockstep::compatible(&self.core, &a.core)
+                && self.core.lockstep_compatible(&a.core)
                 && self.opt.steps() == a.opt.steps();
             if !fits {
                 return None;
@@ -197,6 +197,9 @@ impl<A: OnPolicy> Agent for OnPolicyAgent<A> {
 /// normalisers, the agent's RNG and weight.
 pub(crate) struct Core {
     pub device: Device,
+    /// Whether it trains by the project's CPU kernels (the fused update, `backend: cpu`) or by
+    /// libtorch (`backend: torch`): the learner's `backend` resolved for the device.
+    pub fused: bool,
     pub vs: VarStore,
     pub ac: ActorCritic,
     /// PPO's state-independent log-std (a trainable variable); TDL keeps its sigma outside.
@@ -223,6 +226,7 @@ impl Core {
         hidden: &[usize],
         activation: Activation,
         log_std_init: Option<f64>,
+        backend: Backend,
     ) -> Result<Self, PluginError> {
         if ctx.weight.len() != ctx.num_objectives {
             return Err(invalid(
@@ -242,6 +246,10 @@ impl Core {
                 "needs observations, actions and objectives",
             ));
         }
+        let fused = backend
+            .resolve(ctx.cuda)
+            .map_err(|e| invalid(kind, "backend", e))?
+            == Backend::Cpu;
         let device = snn::device(ctx.cuda).map_err(|e| invalid(kind, "device", e.to_string()))?;
         let dims = Dims {
             od: ctx.obs_dim,
@@ -251,6 +259,7 @@ impl Core {
         let rng = mecbench_sdk::rng::stream_rng(ctx.seed, "agent", 0);
         let mut core = Self::empty(
             device,
+            fused,
             dims,
             hidden,
             activation,
@@ -272,8 +281,10 @@ impl Core {
     }
 
     /// The networks with PyTorch's creation values (overwritten by the caller).
+    #[allow(clippy::too_many_arguments)]
     fn empty(
         device: Device,
+        fused: bool,
         dims: Dims,
         hidden: &[usize],
         activation: Activation,
@@ -286,9 +297,10 @@ impl Core {
         let ac = ActorCritic::new(&vs, dims, hidden, activation);
         let log_std = log_std_init
             .map(|v| root.var_copy("log_std", &Tensor::from_slice(&vec![v as f32; dims.ad])));
-        let cpu_actor = Self::cpu_copy(&vs, dims, hidden, activation)?;
+        let cpu_actor = Self::cpu_copy(&vs, dims, hidden, activation, fused)?;
         Ok(Core {
             device,
+            fused,
             vs,
             ac,
             log_std,
@@ -306,7 +318,13 @@ impl Core {
 
     /// Re-reads the CPU copy of the actor after its parameters changed.
     pub(crate) fn refresh_cpu(&mut self) -> Result<(), PluginError> {
-        self.cpu_actor = Self::cpu_copy(&self.vs, self.dims, &self.hidden, self.activation)?;
+        self.cpu_actor = Self::cpu_copy(
+            &self.vs,
+            self.dims,
+            &self.hidden,
+            self.activation,
+            self.fused,
+        )?;
         Ok(())
     }
 
@@ -316,6 +334,7 @@ impl Core {
         dims: Dims,
         hidden: &[usize],
         activation: Activation,
+        fused: bool,
     ) -> Result<CpuMlp, PluginError> {
         CpuMlp::from_stacked(
             vs,
@@ -324,6 +343,7 @@ impl Core {
             hidden.len() + 1,
             dims.ad,
             activation,
+            fused,
         )
     }
 
@@ -345,6 +365,7 @@ impl Core {
         let init = self.log_std.as_ref().map(|_| 0.0);
         let mut c = Self::empty(
             self.device,
+            self.fused,
             self.dims,
             &self.hidden,
             self.activation,
@@ -382,11 +403,14 @@ impl Core {
         }
     }
 
-    /// Sum over objectives of the batch-mean squared error of the critic's `values` against
-    /// `returns` (rows x m).
-    pub(crate) fn value_loss(&self, values: &Tensor, returns: &Tensor) -> Tensor {
-        // m times the mean over all entries: one fused call instead of four.
-        values.mse_loss(returns, tch::Reduction::Mean) * self.dims.m as f64
+    /// Whether this core and `other` can train in lockstep ([`crate::lockstep`]): the same
+    /// dimensions, networks and device.
+    pub(crate) fn lockstep_compatible(&self, other: &Core) -> bool {
+        self.dims == other.dims
+            && self.hidden == other.hidden
+            && self.activation == other.activation
+            && self.device == other.device
+            && self.log_std.is_some() == other.log_std.is_some()
     }
 }
 
@@ -408,7 +432,15 @@ mod tests {
             seed: 4,
             cuda: false,
         };
-        let core = Core::new("ppo", &ctx, &[8, 8], Activation::Tanh, Some(0.0)).unwrap();
+        let core = Core::new(
+            "ppo",
+            &ctx,
+            &[8, 8],
+            Activation::Tanh,
+            Some(0.0),
+            Backend::Auto,
+        )
+        .unwrap();
         let w = &core.vs.variables()["ac.l2.weight"];
         let max = |k: i64| w.select(0, k).abs().max().double_value(&[]);
         // Uniform in +-sqrt(1/8) = +-0.354 (critic), +-0.00354 (actor).

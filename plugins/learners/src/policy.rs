@@ -30,16 +30,16 @@ pub(crate) struct CpuMlp {
     layers: Vec<(Vec<f32>, Vec<f32>, usize, usize)>,
     act: Activation,
     /// The fused path's arithmetic (dot products in 8 lanes, [`mecbench_nn::cpu::tanh`]), where
-    /// the agent's update is the fused one ([`crate::fused::fused_update`], both modes);
-    /// otherwise (`MECBENCH_CPU_UPDATE=libtorch`, CUDA) one running sum per output and libm's
-    /// `tanhf`.
+    /// the agent trains by the CPU kernels (`backend: cpu`, both modes); with `backend: torch`
+    /// (and so on CUDA) one running sum per output and libm's `tanhf`.
     fast: bool,
 }
 
 impl CpuMlp {
     /// Copies member `member` of the stacked layers `{prefix}.l0 .. l{depth-1}` (weights
     /// `[k, in, out]`, biases `[k, 1, out]`, see [`ActorCritic`]) out of `vs`, keeping the
-    /// first `outputs` outputs of the last layer.
+    /// first `outputs` outputs of the last layer; `fast`: by the fused path's arithmetic (the
+    /// agent trains by the CPU kernels).
     pub(crate) fn from_stacked(
         vs: &VarStore,
         prefix: &str,
@@ -47,6 +47,7 @@ impl CpuMlp {
         depth: usize,
         outputs: usize,
         act: Activation,
+        fast: bool,
     ) -> Result<Self, PluginError> {
         let vars = vs.variables();
         let mut layers = Vec::with_capacity(depth);
@@ -71,7 +72,6 @@ impl CpuMlp {
                 size[0] as usize,
             ));
         }
-        let fast = crate::fused::fused_update(vs.device());
         Ok(CpuMlp { layers, act, fast })
     }
 
@@ -197,8 +197,8 @@ mod tests {
         let dims = Dims { od: 3, ad: 3, m: 2 };
         let ac = ActorCritic::new(&vs, dims, &[5, 4], Activation::Tanh);
         snn::seeded_init(&vs, &mut SimRng::seed_from_u64(1), &[], 1.0);
-        let cpu =
-            CpuMlp::from_stacked(&vs, ActorCritic::PREFIX, 0, 3, 3, Activation::Tanh).unwrap();
+        let cpu = CpuMlp::from_stacked(&vs, ActorCritic::PREFIX, 0, 3, 3, Activation::Tanh, true)
+            .unwrap();
         let x = [0.1f32, -0.5, 2.0, 1.0, 0.0, -1.0];
         let mut out = Vec::new();
         cpu.forward(&x, 2, &mut out);
@@ -210,7 +210,8 @@ mod tests {
             assert!((a - b).abs() < 1e-5, "{a} vs {b}");
         }
         let critic =
-            CpuMlp::from_stacked(&vs, ActorCritic::PREFIX, 1, 3, 2, Activation::Tanh).unwrap();
+            CpuMlp::from_stacked(&vs, ActorCritic::PREFIX, 1, 3, 2, Activation::Tanh, true)
+                .unwrap();
         critic.forward(&x, 2, &mut out);
         let v = snn::to_vec(&values);
         for (a, b) in out.iter().zip(&v) {

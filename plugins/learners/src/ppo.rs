@@ -5,17 +5,20 @@
 //! normalisation (see `normalise`).
 
 use crate::onpolicy::{Core, OnPolicy, OnPolicyAgent};
-use crate::policy::{ActorCritic, Dims};
+use crate::policy::ActorCritic;
+use crate::rollout::Rollout;
 use crate::validate::{check_losses, hidden_layers, invalid};
 use crate::{advantage, fused, lockstep, rollout};
+use mecbench_backend::heads::{clipped_surrogate, squared_error, Gaussian};
+use mecbench_backend::{AcDims, AcGrads, ActorCritics, AdamStep};
 use mecbench_nn::nn::{self as snn, Activation};
 use mecbench_nn::optim::{AdamConfig, FlatAdam};
 use mecbench_sdk::{
-    validate, BuildContext, Learner, LearnerInstance, LearnerWorkload, PluginError, VecEnv,
+    validate, Backend, BuildContext, Learner, LearnerInstance, LearnerWorkload, PluginError, VecEnv,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use tch::{Kind, Tensor};
+use tch::Tensor;
 
 /// Multi-objective PPO. Defaults are PGMORL's (docs/algorithms.md, "MOPG").
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -76,6 +79,11 @@ pub struct Ppo {
     /// so the cells without it keep their hashes.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub init_action_mean: Option<Vec<f64>>,
+    /// Which arithmetic trains it: `auto` (the project's CPU kernels on the CPU, libtorch on
+    /// CUDA), `cpu` or `torch` ([`mecbench_sdk::Backend`]). Written out only when not `auto`,
+    /// so the cells without it keep their hashes.
+    #[serde(skip_serializing_if = "Backend::is_auto")]
+    pub backend: Backend,
 }
 
 impl Default for Ppo {
@@ -98,6 +106,7 @@ impl Default for Ppo {
             activation: Activation::Tanh,
             init_log_std: 0.0,
             init_action_mean: None,
+            backend: Backend::Auto,
         }
     }
 }
@@ -125,6 +134,7 @@ mecbench_sdk::register_plugin! {
         "activation" => "hidden activation, tanh or relu (tanh)",
         "init_log_std" => "initial log-std of the Gaussian (0)",
         "init_action_mean" => "initial mean action, one value per action dimension (absent: near 0)",
+        "backend" => "auto, cpu (the project's kernels, CPU only) or torch (libtorch) (auto)",
     ],
 }
 
@@ -149,12 +159,15 @@ impl Learner for Ppo {
 }
 
 /// The PPO clipped surrogate loss (Schulman et al. 2017, eq. 7, negated for minimisation):
-/// -mean(min(rho A, clip(rho, 1 - eps, 1 + eps) A)) for probability ratios `ratio` rho.
+/// -mean(min(rho A, clip(rho, 1 - eps, 1 + eps) A)) for probability ratios `ratio` rho, in
+/// libtorch: the oracle of [`clipped_surrogate`]'s gradient (tests).
+#[cfg(test)]
 pub(crate) fn clipped_surrogate_loss(ratio: &Tensor, adv: &Tensor, clip: f64) -> Tensor {
-    -surrogate_terms(ratio, adv, clip).mean(Kind::Float)
+    -surrogate_terms(ratio, adv, clip).mean(tch::Kind::Float)
 }
 
 /// min(rho A, clip(rho, 1 - eps, 1 + eps) A) per entry.
+#[cfg(test)]
 fn surrogate_terms(ratio: &Tensor, adv: &Tensor, clip: f64) -> Tensor {
     let surr1 = ratio * adv;
     let surr2 = ratio.clamp(1.0 - clip, 1.0 + clip) * adv;
@@ -162,13 +175,15 @@ fn surrogate_terms(ratio: &Tensor, adv: &Tensor, clip: f64) -> Tensor {
 }
 
 /// The log-density of a diagonal Gaussian without its constant, per row (`[B, 1]`):
-/// -0.5 sum(((a - mu) / sigma)^2) - sum(log sigma). Ratios of densities need no constant.
+/// -0.5 sum(((a - mu) / sigma)^2) - sum(log sigma), in libtorch: the oracle of
+/// [`Gaussian::log_density`] (tests).
+#[cfg(test)]
 pub(crate) fn log_density(actions: &Tensor, mean: &Tensor, log_std: &Tensor) -> Tensor {
     ((actions - mean) / log_std.exp())
         .square()
-        .sum_dim_intlist(-1, true, Kind::Float)
+        .sum_dim_intlist(-1, true, tch::Kind::Float)
         * -0.5
-        - log_std.sum_dim_intlist(-1, true, Kind::Float)
+        - log_std.sum_dim_intlist(-1, true, tch::Kind::Float)
 }
 
 /// A PPO agent built by [`Ppo`]: the shared on-policy agent running PPO's update.
@@ -182,17 +197,6 @@ fn log_std(core: &Core) -> &Tensor {
 /// sigma = exp(log_std) as plain values.
 fn ppo_sigma(core: &Core) -> Vec<f32> {
     mecbench_nn::nn::to_vec(&log_std(core).exp())
-}
-
-/// The consecutive column blocks of `t` along `dim`, of the widths `widths`, in order (views of
-/// `t`, nothing computed): an epoch's gathered rows cut into observations, actions, ...
-fn column_blocks<const N: usize>(t: &Tensor, dim: i64, widths: [usize; N]) -> [Tensor; N] {
-    let mut start = 0i64;
-    widths.map(|w| {
-        let block = t.narrow(dim, start, w as i64);
-        start += w as i64;
-        block
-    })
 }
 
 /// The standardised weighted advantages A_w (paper eq. 24) and the critic's returns of a
@@ -236,111 +240,225 @@ fn targets(
     (aw, returns)
 }
 
+/// One minibatch's rows of one agent.
+#[derive(Default)]
+struct Minibatch {
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    logp: Vec<f32>,
+    adv: Vec<f32>,
+    ret: Vec<f32>,
+}
+
+/// PPO's update, its one definition, over any backend ([`ActorCritics`]) and for a population
+/// of `pop.agents()` agents (agent i: `cores[i]`, its rollout `ros[i]`, its step size
+/// `lrs[i]`; one agent is a population of one): the evaluation of each rollout by the networks
+/// that collected it, the targets, then `epochs` passes of minibatches, each agent in its own
+/// order from its own RNG. Each minibatch step is the heads of [`mecbench_backend::heads`] on
+/// the networks' outputs (the Gaussian log-density, the clipped surrogate, the entropy bonus,
+/// the value loss: forward and gradient), then the backend's step (backward from the heads'
+/// gradients, the gradient-norm clip, Adam). Returns each agent's losses (policy, value, std).
+fn update<P: ActorCritics>(
+    cfg: &Ppo,
+    pop: &mut P,
+    cores: &mut [&mut Core],
+    ros: &[Rollout],
+    lrs: &[f64],
+) -> Result<Vec<Vec<(String, f64)>>, PluginError> {
+    let AcDims { od, ad, m } = pop.dims();
+    let na = pop.agents();
+    let (rows, n) = (ros[0].len(), ros[0].n);
+    let no_log_std = || PluginError::Training("ppo: no log-std".into());
+
+    // The evaluation by the networks that collected the rollouts, and the targets.
+    let obs: Vec<&[f32]> = ros.iter().map(|r| r.obs.as_slice()).collect();
+    let ev = pop.evaluate(&obs, rows, true, true);
+    let last: Vec<&[f32]> = ros.iter().map(|r| r.last_obs.as_slice()).collect();
+    let lv = pop.evaluate(&last, n, false, true);
+    let log_std = pop.log_std().ok_or_else(no_log_std)?;
+    let mut z = vec![0f32; ad];
+    let mut data = Vec::with_capacity(na);
+    for i in 0..na {
+        let g = Gaussian::new(&log_std[i]);
+        let (act, mean) = (&ros[i].actions, &ev.means[i]);
+        let old_logp: Vec<f32> = (0..rows)
+            .map(|r| {
+                g.log_density(
+                    &act[r * ad..(r + 1) * ad],
+                    &mean[r * ad..(r + 1) * ad],
+                    &mut z,
+                )
+            })
+            .collect();
+        let values: Vec<f64> = ev.values[i].iter().map(|&v| f64::from(v)).collect();
+        let last_values: Vec<f64> = lv.values[i].iter().map(|&v| f64::from(v)).collect();
+        let (aw, returns) = targets(cfg, cores[i], &ros[i], &values, &last_values);
+        data.push((old_logp, aw, returns));
+    }
+
+    let mb_size = (rows / cfg.num_minibatches).max(1);
+    // The critic's loss 0.5 * sum over objectives of the batch-mean squared error is
+    // m * 0.5 * (mean over all entries); its weight folded into its gradient.
+    let vl_scale = m as f64 * 0.5;
+    let mut mbs: Vec<Minibatch> = (0..na).map(|_| Minibatch::default()).collect();
+    let (mut dmean, mut dvalue, mut dls) = (
+        vec![Vec::new(); na],
+        vec![Vec::new(); na],
+        vec![Vec::new(); na],
+    );
+    let mut sums = vec![(0.0f64, 0.0f64); na];
+    let mut count = 0usize;
+    for _ in 0..cfg.epochs {
+        let orders: Vec<Vec<i64>> = cores
+            .iter_mut()
+            .map(|c| {
+                rollout::minibatches(rows, mb_size, &mut c.rng)
+                    .into_iter()
+                    .flatten()
+                    .collect()
+            })
+            .collect();
+        let size = orders[0].len().min(mb_size);
+        for k in 0..orders[0].len() / size {
+            for (i, (mb, order)) in mbs.iter_mut().zip(&orders).enumerate() {
+                let (old_logp, aw, returns) = &data[i];
+                let ro = &ros[i];
+                mb.obs.clear();
+                mb.act.clear();
+                mb.logp.clear();
+                mb.adv.clear();
+                mb.ret.clear();
+                for &r in &order[k * size..(k + 1) * size] {
+                    let r = r as usize;
+                    mb.obs.extend_from_slice(&ro.obs[r * od..(r + 1) * od]);
+                    mb.act.extend_from_slice(&ro.actions[r * ad..(r + 1) * ad]);
+                    mb.logp.push(old_logp[r]);
+                    mb.adv.push(aw[r] as f32);
+                    mb.ret
+                        .extend(returns[r * m..(r + 1) * m].iter().map(|&x| x as f32));
+                }
+            }
+            let b = size;
+            let x: Vec<&[f32]> = mbs.iter().map(|mb| mb.obs.as_slice()).collect();
+            let log_std = pop.log_std().ok_or_else(no_log_std)?;
+            let out = pop.forward(&x, b, true);
+            for i in 0..na {
+                let (pl, mse) = minibatch_heads(
+                    cfg,
+                    &mbs[i],
+                    (&out.means[i], &out.values[i], &log_std[i]),
+                    (ad, m, b),
+                    (&mut dmean[i], &mut dvalue[i], &mut dls[i]),
+                );
+                sums[i].0 += f64::from(pl);
+                sums[i].1 += f64::from(mse) * vl_scale;
+            }
+            let grads = AcGrads {
+                dmean: &dmean,
+                dvalue: Some(&dvalue),
+                dlog_std: Some(&dls),
+            };
+            let step = AdamStep {
+                lr: lrs,
+                max_grad_norm: Some(cfg.max_grad_norm),
+            };
+            pop.step(&x, b, &grads, &step);
+            count += 1;
+        }
+    }
+    let log_std = pop.log_std().ok_or_else(no_log_std)?;
+    Ok(sums
+        .iter()
+        .zip(&log_std)
+        .map(|(&(pl, vl), ls)| {
+            let std_mean = ls.iter().map(|l| f64::from(l.exp())).sum::<f64>() / ls.len() as f64;
+            vec![
+                ("policy".into(), pl / count.max(1) as f64),
+                ("value".into(), vl / count.max(1) as f64),
+                ("std".into(), std_mean),
+            ]
+        })
+        .collect())
+}
+
+/// PPO's loss heads on one agent's minibatch of `b` rows (`mb`) given its networks' outputs
+/// (`mean`, `b x ad`; `value`, `b x m`) and its log-std: the Gaussian log-density, the clipped
+/// surrogate, the entropy bonus and the value loss, each forward and gradient by
+/// [`mecbench_backend::heads`]. Writes d loss / d mean, d loss / d value and d loss / d log-std,
+/// where loss = -mean(surrogate) + m/2 mean((V - R)^2) value_loss_coef - entropy_coef H, and
+/// returns (policy loss, mean squared value error).
+fn minibatch_heads(
+    cfg: &Ppo,
+    mb: &Minibatch,
+    (mean, value, log_std): (&[f32], &[f32], &[f32]),
+    (ad, m, b): (usize, usize, usize),
+    (dmean, dvalue, dls): (&mut Vec<f32>, &mut Vec<f32>, &mut Vec<f32>),
+) -> (f32, f32) {
+    let g = Gaussian::new(log_std);
+    let (lo, hi) = ((1.0 - cfg.clip_param) as f32, (1.0 + cfg.clip_param) as f32);
+    let inv_b = 1.0 / b as f32;
+    let vl_scale = m as f64 * 0.5;
+    let dv = (vl_scale * cfg.value_loss_coef) as f32 * 2.0 / (b * m) as f32;
+    dmean.resize(b * ad, 0.0);
+    dvalue.resize(b * m, 0.0);
+    dls.clear();
+    dls.resize(ad, 0.0);
+    let mut z = vec![0f32; ad];
+    let (mut pl, mut mse) = (0f32, 0f32);
+    for r in 0..b {
+        let (ra, rm) = (r * ad..(r + 1) * ad, r * m..(r + 1) * m);
+        let logp = g.log_density(&mb.act[ra.clone()], &mean[ra.clone()], &mut z);
+        let (term, dlogp) = clipped_surrogate(logp, mb.logp[r], mb.adv[r], lo, hi, inv_b);
+        pl -= term;
+        g.log_density_grad(dlogp, &z, &mut dmean[ra], dls);
+        squared_error(
+            &value[rm.clone()],
+            &mb.ret[rm.clone()],
+            dv,
+            &mut dvalue[rm],
+            &mut mse,
+        );
+    }
+    Gaussian::entropy_grad(cfg.entropy_coef as f32, dls);
+    (pl * inv_b, mse / (b * m) as f32)
+}
+
 impl Ppo {
-    /// [`OnPolicy::iterate`] by the fused update (`fused`) or by libtorch's.
-    fn iterate_by(
+    /// One iteration of one agent: a batch of `steps_per_iter` steps, then [`update`] on its
+    /// backend.
+    fn iterate_one(
         &self,
         core: &mut Core,
         opt: &mut FlatAdam,
-        envs: &mut VecEnv,
-        fused: bool,
+        ro: &Rollout,
     ) -> Result<Vec<(String, f64)>, PluginError> {
-        let cfg = self;
-        let n = envs.len();
-        let m = core.dims.m;
-        let steps = (cfg.steps_per_iter / n).max(1);
-        let sigma = ppo_sigma(core);
-        let ro = core.collect(envs, steps, &sigma, cfg.gamma);
-        if fused {
-            return fused::ppo_update(&cfg.fused_step(ro.len()), core, opt, &ro, |c, v, lv| {
-                targets(cfg, c, &ro, v, lv)
-            });
-        }
-        let ev = core.evaluate(&ro);
-        let rows = ro.len();
-        let old_logp = tch::no_grad(|| log_density(&ev.actions, &ev.means, log_std(core)));
-
-        let (aw, returns) = targets(cfg, core, &ro, &ev.values, &ev.last_values);
-        let dev = core.device;
-        let aw_t =
-            Tensor::from_slice(&aw.iter().map(|&x| x as f32).collect::<Vec<_>>()).to_device(dev);
-        let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
-        let ret_t = mecbench_nn::nn::matrix(&ret32, rows, m, dev);
-
-        let mb_size = (rows / cfg.num_minibatches).max(1);
-        // Everything a minibatch needs in one matrix:
-        // [obs | actions | old log-density | weighted advantage | returns].
-        let (od, ad) = (core.dims.od, core.dims.ad);
-        let data = Tensor::cat(
-            &[
-                ev.obs.shallow_clone(),
-                ev.actions.shallow_clone(),
-                old_logp,
-                aw_t.unsqueeze(1),
-                ret_t,
-            ],
-            1,
-        );
-        // The critic's loss 0.5 * sum over objectives of the batch-mean squared error is
-        // m * 0.5 * (mean over all entries), one fused call; its weight folded in.
-        let vl_scale = m as f64 * 0.5;
-        let (mut pl_sum, mut vl_sum, mut count) = (0.0, 0.0, 0usize);
-        for _ in 0..cfg.epochs {
-            // One gather per epoch: the epoch's shuffle (cut into minibatches, the remainder
-            // dropped) laid out in order, so that each minibatch is a slice of it.
-            let order: Vec<i64> = rollout::minibatches(rows, mb_size, &mut core.rng)
-                .into_iter()
-                .flatten()
-                .collect();
-            let size = (order.len() as i64).min(mb_size as i64);
-            let shuffled = data.index_select(0, &Tensor::from_slice(&order).to_device(dev));
-            let [obs_e, act_e, logp_e, adv_e, ret_e] =
-                column_blocks(&shuffled, 1, [od, ad, 1, 1, m]);
-            for k in 0..order.len() as i64 / size {
-                let rows_k = |t: &Tensor| t.narrow(0, k * size, size);
-                let obs = rows_k(&obs_e);
-                let (mean, values) = core.ac.forward(&obs);
-                let log_std = log_std(core);
-                let ratio = (log_density(&rows_k(&act_e), &mean, log_std) - rows_k(&logp_e)).exp();
-                let pl = clipped_surrogate_loss(&ratio, &rows_k(&adv_e), cfg.clip_param);
-                let mse = values.mse_loss(&rows_k(&ret_e), tch::Reduction::Mean);
-                let mut loss = &pl + &mse * (vl_scale * cfg.value_loss_coef);
-                if cfg.entropy_coef > 0.0 {
-                    // Entropy of the diagonal Gaussian: sum(log sigma) + d/2 (1 + ln 2 pi).
-                    loss -= log_std.sum(Kind::Float) * cfg.entropy_coef;
-                }
-                opt.zero_grad();
-                loss.backward();
-                opt.clip_grad_norm(cfg.max_grad_norm);
-                opt.step();
-                pl_sum += pl.double_value(&[]);
-                vl_sum += mse.double_value(&[]) * vl_scale;
-                count += 1;
-            }
-        }
-        core.iteration += 1;
-        core.refresh_cpu()?;
-        let std_mean = {
-            let s = ppo_sigma(core);
-            s.iter().map(|&x| x as f64).sum::<f64>() / s.len() as f64
+        let lr = [opt.lr()];
+        let mut losses = if core.fused {
+            let mut ac = fused::take(core, opt)?;
+            let losses = update(
+                self,
+                &mut ac,
+                &mut [&mut *core],
+                std::slice::from_ref(ro),
+                &lr,
+            );
+            fused::put(ac, core, opt)?;
+            losses?
+        } else {
+            let mut pop = lockstep::PopNet::gather(&[&*core], &[&*opt])?;
+            let losses = update(
+                self,
+                &mut pop,
+                &mut [&mut *core],
+                std::slice::from_ref(ro),
+                &lr,
+            );
+            pop.scatter(&mut [&mut *opt]);
+            core.iteration += 1;
+            core.refresh_cpu()?;
+            losses?
         };
-        check_losses(vec![
-            ("policy".into(), pl_sum / count as f64),
-            ("value".into(), vl_sum / count as f64),
-            ("std".into(), std_mean),
-        ])
-    }
-
-    /// The hyperparameters of the fused update for a rollout of `rows` rows.
-    fn fused_step(&self, rows: usize) -> fused::PpoStep {
-        fused::PpoStep {
-            epochs: self.epochs,
-            mb_size: (rows / self.num_minibatches).max(1),
-            clip: self.clip_param,
-            value_coef: self.value_loss_coef,
-            entropy_coef: self.entropy_coef,
-            max_grad_norm: self.max_grad_norm,
-        }
+        check_losses(losses.pop().unwrap_or_default())
     }
 }
 
@@ -408,6 +526,7 @@ impl OnPolicy for Ppo {
             &self.hidden,
             self.activation,
             Some(self.init_log_std),
+            self.backend,
         )?;
         if let Some(m) = &self.init_action_mean {
             set_initial_mean(&mut core, m)?;
@@ -428,15 +547,17 @@ impl OnPolicy for Ppo {
     }
 
     /// One iteration: a batch of `steps_per_iter` steps, then `epochs` passes of minibatches
-    /// (by the fused update where [`fused::fused_update`] says so).
+    /// ([`update`], on the agent's backend).
     fn iterate(
         &mut self,
         core: &mut Core,
         opt: &mut FlatAdam,
         envs: &mut VecEnv,
     ) -> Result<Vec<(String, f64)>, PluginError> {
-        let fused = fused::fused_update(core.device);
-        self.iterate_by(core, opt, envs, fused)
+        let steps = (self.steps_per_iter / envs.len()).max(1);
+        let sigma = ppo_sigma(core);
+        let ro = core.collect(envs, steps, &sigma, self.gamma);
+        self.iterate_one(core, opt, &ro)
     }
 
     fn lockstep_with(&self, other: &Self) -> bool {
@@ -444,127 +565,34 @@ impl OnPolicy for Ppo {
     }
 
     /// [`OnPolicy::iterate`] for every agent of `batch` at once (see `crate::lockstep`): the
-    /// same rollout, targets, minibatch orders and steps per agent, each layer of all agents one
-    /// batched call.
+    /// same rollout, targets, minibatch orders and steps per agent. On the CPU backend each
+    /// agent's update is its own computation, the agents in parallel; on libtorch's, one
+    /// [`update`] of the whole population, each layer of all agents one batched call.
     fn iterate_lockstep(
         batch: &mut [&mut PpoAgent],
         envs: &mut [VecEnv],
     ) -> Result<Vec<Vec<(String, f64)>>, PluginError> {
         let cfg = batch[0].algo.clone();
-        let na = batch.len();
         let n = envs[0].len();
-        let Dims { od, ad, m } = batch[0].core.dims;
         let steps = (cfg.steps_per_iter / n).max(1);
         let sigmas: Vec<Vec<f32>> = batch.iter().map(|a| ppo_sigma(&a.core)).collect();
         let ros = lockstep::collect_all(batch, envs, steps, &sigmas, cfg.gamma);
-        if fused::fused_update(batch[0].core.device) {
-            // Each agent's update is its own computation: the agents in parallel.
-            let hp = cfg.fused_step(ros[0].len());
+        if batch[0].core.fused {
             return batch
                 .par_iter_mut()
                 .zip(ros.par_iter())
                 .map(|(a, ro)| {
                     let a = &mut **a;
-                    fused::ppo_update(&hp, &mut a.core, &mut a.opt, ro, |c, v, lv| {
-                        targets(&cfg, c, ro, v, lv)
-                    })
+                    cfg.iterate_one(&mut a.core, &mut a.opt, ro)
                 })
                 .collect();
         }
         let mut pop = lockstep::gather(batch)?;
-        let ev = lockstep::evaluate(&pop, &ros);
-        let rows = ros[0].len();
-        let dev = pop.device;
-        let log_std = pop
-            .log_std
-            .as_ref()
-            .map(Tensor::shallow_clone)
-            .ok_or_else(|| PluginError::Training("ppo: no log-std".into()))?;
-        let old_logp = tch::no_grad(|| log_density(&ev.actions, &ev.means, &log_std));
-        let mut parts = Vec::with_capacity(na);
-        for (i, a) in batch.iter().enumerate() {
-            let (aw, returns) = targets(&cfg, &a.core, &ros[i], &ev.values[i], &ev.last_values[i]);
-            let aw32: Vec<f32> = aw.iter().map(|&x| x as f32).collect();
-            let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
-            let i = i as i64;
-            parts.push(Tensor::cat(
-                &[
-                    ev.obs.select(0, i),
-                    ev.actions.select(0, i),
-                    old_logp.select(0, i),
-                    mecbench_nn::nn::matrix(&aw32, rows, 1, dev),
-                    mecbench_nn::nn::matrix(&ret32, rows, m, dev),
-                ],
-                1,
-            ));
-        }
-        let data = Tensor::stack(&parts, 0);
-        let mb_size = (rows / cfg.num_minibatches).max(1);
-        let vl_scale = m as f64 * 0.5;
         let lrs: Vec<f64> = batch.iter().map(|a| a.opt.lr()).collect();
-        let zeros = || Tensor::zeros([na as i64], (Kind::Float, dev));
-        let (mut pl_sum, mut vl_sum, mut count) = (zeros(), zeros(), 0usize);
-        let dims: &[i64] = &[1, 2];
-        for _ in 0..cfg.epochs {
-            let orders: Vec<Vec<i64>> = batch
-                .iter_mut()
-                .map(|a| {
-                    rollout::minibatches(rows, mb_size, &mut a.core.rng)
-                        .into_iter()
-                        .flatten()
-                        .collect()
-                })
-                .collect();
-            let len = orders[0].len() as i64;
-            let size = len.min(mb_size as i64);
-            let shuffled = lockstep::gather_epoch(&data, &orders, rows);
-            let [obs_e, act_e, logp_e, adv_e, ret_e] =
-                column_blocks(&shuffled, 2, [od, ad, 1, 1, m]);
-            for k in 0..len / size {
-                let rows_k = |t: &Tensor| t.narrow(1, k * size, size);
-                let (mean, values) = pop.forward(&rows_k(&obs_e));
-                let ratio = (log_density(&rows_k(&act_e), &mean, &log_std) - rows_k(&logp_e)).exp();
-                let pl = -surrogate_terms(&ratio, &rows_k(&adv_e), cfg.clip_param).mean_dim(
-                    dims,
-                    false,
-                    Kind::Float,
-                );
-                let mse = (values - rows_k(&ret_e))
-                    .square()
-                    .mean_dim(dims, false, Kind::Float);
-                let mut loss = &pl + &mse * (vl_scale * cfg.value_loss_coef);
-                if cfg.entropy_coef > 0.0 {
-                    loss -= log_std.sum_dim_intlist(dims, false, Kind::Float) * cfg.entropy_coef;
-                }
-                pop.step(&loss, Some(cfg.max_grad_norm), &lrs);
-                tch::no_grad(|| {
-                    pl_sum += pl.detach();
-                    vl_sum += mse.detach();
-                });
-                count += 1;
-            }
-        }
+        let mut cores: Vec<&mut Core> = batch.iter_mut().map(|a| &mut a.core).collect();
+        let losses = update(&cfg, &mut pop, &mut cores, &ros, &lrs);
         lockstep::scatter(&pop, batch)?;
-        let (pl_sum, vl_sum) = (
-            mecbench_nn::nn::to_vec(&pl_sum),
-            mecbench_nn::nn::to_vec(&vl_sum),
-        );
-        batch
-            .iter()
-            .enumerate()
-            .map(|(i, a)| {
-                let s = ppo_sigma(&a.core);
-                let std_mean = s.iter().map(|&x| x as f64).sum::<f64>() / s.len() as f64;
-                check_losses(vec![
-                    ("policy".into(), f64::from(pl_sum[i]) / count as f64),
-                    (
-                        "value".into(),
-                        f64::from(vl_sum[i]) * vl_scale / count as f64,
-                    ),
-                    ("std".into(), std_mean),
-                ])
-            })
-            .collect()
+        losses?.into_iter().map(check_losses).collect()
     }
 }
 
@@ -575,6 +603,7 @@ mod tests {
     use mecbench_sdk::mo::Pendulum;
     use mecbench_sdk::Agent;
     use mecbench_sdk::EnvFactory;
+    use tch::Kind;
 
     fn ctx(factory: &EnvFactory, weight: &[f64], seed: u64) -> BuildContext {
         let env = factory();
@@ -833,12 +862,85 @@ mod tests {
         assert!(boxed[0].train_lockstep(&mut mixed, &mut two, 1).is_none());
     }
 
-    /// The fused update and libtorch's compute the same loss and gradients: from the same
-    /// agent and rollout (same seed, same env), two iterations of `tiny` (16 minibatch steps
-    /// each) by each end with parameters equal to float tolerance, the same Adam step count
-    /// and losses that agree, while training moved the parameters far more than that.
+    /// libtorch's autograd is the oracle of PPO's hand-derived heads: on a minibatch of 32
+    /// random rows with some ratios clipped on each side, the gradients of the loss
+    /// -mean(min(rho A, clip(rho) A)) + m/2 mean((V - R)^2) c_v - c_e sum(log sigma), written in
+    /// libtorch and differentiated by it, equal [`minibatch_heads`]' with respect to the means,
+    /// the values and the log-std, and so do the two losses.
     #[test]
-    fn the_fused_update_agrees_with_libtorchs() {
+    fn the_heads_gradients_are_libtorchs_autograd() {
+        use mecbench_sdk::rand::{Rng, SeedableRng};
+        let (ad, m, b) = (3usize, 2usize, 32usize);
+        let cfg = Ppo {
+            entropy_coef: 0.01,
+            value_loss_coef: 0.7,
+            ..Ppo::default()
+        };
+        let mut rng = mecbench_sdk::SimRng::seed_from_u64(5);
+        let mut draw = |n: usize, s: f32| -> Vec<f32> {
+            (0..n)
+                .map(|_| (rng.random::<f32>() * 2.0 - 1.0) * s)
+                .collect()
+        };
+        let (mean, value, log_std) = (draw(b * ad, 1.0), draw(b * m, 2.0), draw(ad, 0.5));
+        let mb = Minibatch {
+            obs: Vec::new(),
+            act: draw(b * ad, 1.0),
+            // log pi_old spread so that rho = exp(logp - logp_old) falls on both sides of the
+            // clip range for some rows.
+            logp: draw(b, 1.5),
+            adv: draw(b, 1.0),
+            ret: draw(b * m, 2.0),
+        };
+        let (mut dmean, mut dvalue, mut dls) = (Vec::new(), Vec::new(), Vec::new());
+        let (pl, mse) = minibatch_heads(
+            &cfg,
+            &mb,
+            (&mean, &value, &log_std),
+            (ad, m, b),
+            (&mut dmean, &mut dvalue, &mut dls),
+        );
+        let t = |v: &[f32], r: i64, c: i64| Tensor::from_slice(v).view([r, c]);
+        let mean_t = t(&mean, b as i64, ad as i64).set_requires_grad(true);
+        let value_t = t(&value, b as i64, m as i64).set_requires_grad(true);
+        let ls_t = Tensor::from_slice(&log_std).set_requires_grad(true);
+        let old = t(&mb.logp, b as i64, 1);
+        let ratio = (log_density(&t(&mb.act, b as i64, ad as i64), &mean_t, &ls_t) - &old).exp();
+        let clipped = ratio
+            .gt(1.0 + cfg.clip_param)
+            .logical_or(&ratio.lt(1.0 - cfg.clip_param))
+            .sum(Kind::Int64)
+            .int64_value(&[]);
+        assert!(clipped >= 4, "only {clipped} ratios outside the clip range");
+        let pl_t = clipped_surrogate_loss(&ratio, &t(&mb.adv, b as i64, 1), cfg.clip_param);
+        let mse_t = value_t.mse_loss(&t(&mb.ret, b as i64, m as i64), tch::Reduction::Mean);
+        let loss = &pl_t + &mse_t * (m as f64 * 0.5 * cfg.value_loss_coef)
+            - ls_t.sum(Kind::Float) * cfg.entropy_coef;
+        loss.backward();
+        let close = |hand: &[f32], oracle: &Tensor, what: &str| {
+            let o = snn::to_vec(oracle);
+            assert_eq!(hand.len(), o.len(), "{what}");
+            for (k, (h, o)) in hand.iter().zip(&o).enumerate() {
+                assert!(
+                    (h - o).abs() <= 1e-6 + 1e-5 * o.abs(),
+                    "{what}[{k}]: {h} by hand, {o} by autograd"
+                );
+            }
+        };
+        close(&dmean, &mean_t.grad(), "d/d mean");
+        close(&dvalue, &value_t.grad(), "d/d value");
+        close(&dls, &ls_t.grad(), "d/d log-std");
+        assert!((pl as f64 - pl_t.double_value(&[])).abs() < 1e-6);
+        assert!((mse as f64 - mse_t.double_value(&[])).abs() < 1e-5);
+    }
+
+    /// The CPU backend and libtorch's run the one update to the same loss and gradients: from
+    /// the same agent and rollout (same seed, same env), two iterations of `tiny` (16
+    /// minibatch steps each) by each end with parameters equal to float tolerance, the same
+    /// Adam step count and losses that agree, while training moved the parameters far more
+    /// than that.
+    #[test]
+    fn the_cpu_and_torch_backends_agree() {
         tch::set_num_threads(1);
         let f = pendulum();
         let cfg = Ppo {
@@ -847,12 +949,13 @@ mod tests {
         };
         let run = |fused: bool| {
             let mut a = agent(&cfg, &f, &[1.0], 9);
+            a.core.fused = fused;
+            a.core.refresh_cpu().unwrap();
             let mut envs = VecEnv::new(&f, 2, 31);
             let mut losses = Vec::new();
+            let mut algo = cfg.clone();
             for _ in 0..2 {
-                losses = cfg
-                    .iterate_by(&mut a.core, &mut a.opt, &mut envs, fused)
-                    .unwrap();
+                losses = algo.iterate(&mut a.core, &mut a.opt, &mut envs).unwrap();
             }
             (a, losses)
         };

@@ -4,7 +4,6 @@
 
 use mecbench_sdk::rand::Rng;
 use mecbench_sdk::SimRng;
-use tch::{Device, Tensor};
 
 /// A replay buffer of transitions (obs, action, reward vector, next obs, done) with a fixed
 /// capacity: once full, the oldest transition is overwritten. Storage grows as it fills.
@@ -22,22 +21,6 @@ pub(crate) struct ReplayBuffer {
     len: usize,
     /// Where the next transition goes.
     pos: usize,
-}
-
-/// A sampled minibatch, as tensors on the agent's device.
-pub(crate) struct Batch {
-    /// `[B, obs_dim]`.
-    pub obs: Tensor,
-    /// `[B, act_dim]`.
-    pub act: Tensor,
-    /// `[B, m]`.
-    pub rew: Tensor,
-    /// `[B, obs_dim]`.
-    pub next_obs: Tensor,
-    /// `[B, 1]`, 1.0 where the episode ended.
-    pub done: Tensor,
-    /// B.
-    pub len: usize,
 }
 
 impl ReplayBuffer {
@@ -92,28 +75,6 @@ impl ReplayBuffer {
         (0..n).map(|_| rng.random_range(0..self.len)).collect()
     }
 
-    /// A uniform minibatch of `n` transitions (the buffer must not be empty).
-    pub fn sample(&self, rng: &mut SimRng, n: usize, device: Device) -> Batch {
-        let idx = self.sample_indices(rng, n);
-        self.gather(&idx, device)
-    }
-
-    /// The transitions at `idx` as a minibatch.
-    pub fn gather(&self, idx: &[usize], device: Device) -> Batch {
-        let (od, ad, m) = (self.obs_dim, self.act_dim, self.m);
-        let mut r = RawBatch::default();
-        self.gather_raw(idx, &mut r);
-        use mecbench_nn::nn::matrix;
-        Batch {
-            obs: matrix(&r.obs, r.len, od, device),
-            act: matrix(&r.act, r.len, ad, device),
-            rew: matrix(&r.rew, r.len, m, device),
-            next_obs: matrix(&r.next_obs, r.len, od, device),
-            done: matrix(&r.done, r.len, 1, device),
-            len: r.len,
-        }
-    }
-
     /// The transitions at `idx` into `out`'s buffers (reused).
     pub fn gather_raw(&self, idx: &[usize], out: &mut RawBatch) {
         let (od, ad, m) = (self.obs_dim, self.act_dim, self.m);
@@ -138,7 +99,7 @@ impl ReplayBuffer {
     }
 }
 
-/// A sampled minibatch as plain row-major buffers (the fused update's [`Batch`]).
+/// A sampled minibatch as plain row-major buffers.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct RawBatch {
     /// `B x obs_dim`.
@@ -180,13 +141,11 @@ mod tests {
         assert_eq!(b.rew, vec![3.0, 30.0, 4.0, 40.0, 2.0, 20.0]);
         assert_eq!(b.next_obs, vec![3.5, 4.5, 2.5]);
         assert_eq!(b.done, vec![0.0, 1.0, 0.0]);
-        let batch = b.gather(&[1, 2], Device::Cpu);
-        assert_eq!(
-            mecbench_nn::nn::to_vec(&batch.rew),
-            vec![4.0, 40.0, 2.0, 20.0]
-        );
-        assert_eq!(mecbench_nn::nn::to_vec(&batch.done), vec![1.0, 0.0]);
-        assert_eq!(batch.obs.size(), vec![2, 1]);
+        let mut batch = RawBatch::default();
+        b.gather_raw(&[1, 2], &mut batch);
+        assert_eq!(batch.rew, vec![4.0, 40.0, 2.0, 20.0]);
+        assert_eq!(batch.done, vec![1.0, 0.0]);
+        assert_eq!((batch.obs.len(), batch.len), (2, 2));
         // The next push overwrites slot 2 (the oldest).
         b.push(&[9.0], &[0.0], &[0.0, 0.0], &[0.0], false);
         assert_eq!(b.obs, vec![3.0, 4.0, 9.0]);
@@ -206,8 +165,8 @@ mod tests {
         // Not all the same index: uniform over the 50 stored transitions.
         let distinct: std::collections::BTreeSet<_> = i1.iter().collect();
         assert!(distinct.len() > 20);
-        let batch = b.sample(&mut SimRng::seed_from_u64(7), 64, Device::Cpu);
-        let r = mecbench_nn::nn::to_vec(&batch.rew);
-        assert_eq!(r, i1.iter().map(|&i| i as f32).collect::<Vec<_>>());
+        let mut batch = RawBatch::default();
+        b.gather_raw(&i1, &mut batch);
+        assert_eq!(batch.rew, i1.iter().map(|&i| i as f32).collect::<Vec<_>>());
     }
 }

@@ -1,7 +1,6 @@
 //! On-policy experience: collecting a rollout of T steps on a [`VecEnv`] into a [`Rollout`]
 //! (actions a = mu(s) + y sigma with y from the agent's [`mecbench_sdk::SimRng`], normalisers
-//! updated as it goes), its batched evaluation by the networks that collected it
-//! ([`Evaluated`]), and the epoch's shuffled minibatches.
+//! updated as it goes), and the epoch's shuffled minibatches.
 
 use crate::normalise::{rms_update_f64, OBS_CLIP, REWARD_CLIP};
 use crate::onpolicy::Core;
@@ -9,7 +8,6 @@ use crate::policy::Dims;
 use mecbench_nn::nn as snn;
 use mecbench_sdk::{SimRng, VecEnv};
 use rand::seq::SliceRandom;
-use tch::Tensor;
 
 /// What a rollout of T steps on n env copies collected.
 pub(crate) struct Rollout {
@@ -37,20 +35,6 @@ impl Rollout {
     pub(crate) fn len(&self) -> usize {
         self.dones.len()
     }
-}
-
-/// The batched libtorch evaluation of a rollout by the networks that collected it.
-pub(crate) struct Evaluated {
-    /// Observations, (T n) x od.
-    pub obs: Tensor,
-    /// Actions, (T n) x ad.
-    pub actions: Tensor,
-    /// Actor means mu_old(s), (T n) x ad.
-    pub means: Tensor,
-    /// Critic values per objective (scaled units), flattened (T n) x m.
-    pub values: Vec<f64>,
-    /// Critic values of the last observations, n x m.
-    pub last_values: Vec<f64>,
 }
 
 impl Core {
@@ -146,33 +130,6 @@ impl Core {
             }
         }
     }
-
-    /// Evaluates a rollout with the current networks in one batched call.
-    pub(crate) fn evaluate(&self, ro: &Rollout) -> Evaluated {
-        let Dims { od, ad, m } = self.dims;
-        let rows = ro.len();
-        tch::no_grad(|| {
-            let obs = snn::matrix(&ro.obs, rows, od, self.device);
-            let actions = snn::matrix(&ro.actions, rows, ad, self.device);
-            let (means, values) = self.ac.forward(&obs);
-            let last = snn::matrix(&ro.last_obs, ro.n, od, self.device);
-            let last_values = self.ac.values(&last);
-            let to64 = |t: &Tensor| {
-                snn::to_vec(t)
-                    .into_iter()
-                    .map(f64::from)
-                    .collect::<Vec<f64>>()
-            };
-            debug_assert_eq!(values.size(), vec![rows as i64, m as i64]);
-            Evaluated {
-                obs,
-                actions,
-                means,
-                values: to64(&values),
-                last_values: to64(&last_values),
-            }
-        })
-    }
 }
 
 /// One epoch's minibatches: a shuffle of `0..n` by `rng`, cut into `n / size` chunks of
@@ -217,7 +174,15 @@ mod tests {
         let ctx = crate::testutil::bandit_ctx([0.5, 0.5], 4);
         let gamma = 0.9;
         let run = |truncates: bool| {
-            let mut core = Core::new("test", &ctx, &[8], Activation::Tanh, Some(0.0)).unwrap();
+            let mut core = Core::new(
+                "test",
+                &ctx,
+                &[8],
+                Activation::Tanh,
+                Some(0.0),
+                mecbench_sdk::Backend::Auto,
+            )
+            .unwrap();
             let mut envs = VecEnv::new(&testutil::clock(3, truncates), 1, 1);
             let ro = core.collect(&mut envs, 3, &[0.5], gamma);
             (core, ro)

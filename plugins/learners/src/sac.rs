@@ -3,7 +3,7 @@
 //! Q(s, a) in R^m; the actor maximises min(w . Q1, w . Q2) - alpha log pi.
 //!
 //! Where the paper's parts are (one gradient step of its Algorithm 1, in the order of
-//! [`OffPolicy::update`] here):
+//! [`update`] here, the one definition every backend runs):
 //! - the temperature loss J(alpha) = E[-alpha (log pi(a|s) + H_target)] (eq. 18), minimised
 //!   over log alpha, with the log-density of the current policy's fresh sample;
 //! - the soft Q loss J_Q(theta) = E[0.5 (Q(s, a) - (r + gamma V'(s')))^2] (eq. 5) with the
@@ -15,16 +15,23 @@
 //!   w . Q2;
 //! - the soft target update theta' <- tau theta + (1 - tau) theta'.
 
-use crate::critic::{bellman_target, critic_loss, twin_min, weighted, TwinCritic};
-use crate::fused_off::{SacFused, SacParts};
+use crate::critic::TwinCritic;
+use crate::fused_off::{self, OffParts, OffStores};
 use crate::offpolicy::{Core, OffPolicy, OffPolicyAgent, Settings};
-use crate::offpolicy_lockstep::{self as lockstep, Layers, Stack};
-use crate::replay::Batch;
+use crate::offpolicy_lockstep::{self as lockstep, Stack, TorchOff, TorchParts};
+use crate::replay::RawBatch;
 use crate::validate::{finite_opt, hidden_layers};
-use mecbench_nn::nn::{gaussian_log_prob, normal_tensor, seeded_init, Activation, Mlp};
-use mecbench_nn::optim::{soft_update_flat, AdamConfig, FlatAdam, FlatStore};
+use mecbench_backend::heads::{
+    bellman_target, sac_actor_loss, temperature_loss, twin_min, twin_regression, Squashed,
+};
+use mecbench_backend::{Blocks, OffDims, OffPolicyNets};
+use mecbench_kernels::off_policy::CpuOffPolicy;
+use mecbench_nn::cpu::tanh;
+use mecbench_nn::nn::{gaussian_log_prob, normal_tensor, normal_vec, seeded_init, Activation, Mlp};
+use mecbench_nn::optim::{AdamConfig, FlatAdam, FlatStore};
 use mecbench_sdk::{
-    validate, BuildContext, Learner, LearnerInstance, LearnerWorkload, PluginError,
+    validate, Backend, BuildContext, Learner, LearnerInstance, LearnerWorkload, PluginError,
+    TrainReport, VecEnv,
 };
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
@@ -83,6 +90,11 @@ pub struct Sac {
     /// A child task starts with a copy of its parent's replay buffer (the rewards are stored
     /// as vectors, so they hold under any weight); else with an empty one.
     pub inherit_replay: bool,
+    /// Which arithmetic trains it: `auto` (the project's CPU kernels on the CPU, libtorch on
+    /// CUDA), `cpu` or `torch` ([`mecbench_sdk::Backend`]). Written out only when not `auto`,
+    /// so the cells without it keep their hashes.
+    #[serde(skip_serializing_if = "Backend::is_auto")]
+    pub backend: Backend,
 }
 
 impl Default for Sac {
@@ -103,6 +115,7 @@ impl Default for Sac {
             init_ent_coef: 1.0,
             target_entropy: None,
             inherit_replay: true,
+            backend: Backend::Auto,
         }
     }
 }
@@ -123,6 +136,7 @@ impl Sac {
             train_freq: self.train_freq,
             gradient_steps: self.gradient_steps,
             inherit_replay: self.inherit_replay,
+            backend: self.backend,
         }
     }
 }
@@ -148,6 +162,7 @@ mecbench_sdk::register_plugin! {
         "init_ent_coef" => "initial entropy coefficient alpha",
         "target_entropy" => "entropy target of the alpha tuning (-act_dim if absent)",
         "inherit_replay" => "a child task copies its parent's replay buffer",
+        "backend" => "auto, cpu (the project's kernels, CPU only) or torch (libtorch) (auto)",
     ],
 }
 
@@ -202,9 +217,7 @@ pub struct SacNets {
     pub(crate) critic_vs: nn::VarStore,
     critic: TwinCritic,
     pub(crate) target_vs: nn::VarStore,
-    target: TwinCritic,
     pub(crate) alpha_vs: nn::VarStore,
-    log_alpha: Tensor,
     pub(crate) actor_opt: FlatAdam,
     pub(crate) critic_opt: FlatAdam,
     pub(crate) alpha_opt: FlatAdam,
@@ -231,9 +244,10 @@ impl SacNets {
         let critic_vs = nn::VarStore::new(core.device);
         let critic = TwinCritic::new(&critic_vs.root(), (od, ad, m), s);
         let target_vs = nn::VarStore::new(core.device);
-        let target = TwinCritic::new(&target_vs.root(), (od, ad, m), s);
+        TwinCritic::new(&target_vs.root(), (od, ad, m), s);
         let alpha_vs = nn::VarStore::new(core.device);
-        let log_alpha =
+        // The store owns the variable; the backends read it from there.
+        let _log_alpha =
             alpha_vs
                 .root()
                 .var("log_alpha", &[1], nn::Init::Const(cfg.init_ent_coef.ln()));
@@ -254,9 +268,7 @@ impl SacNets {
             critic_vs,
             critic,
             target_vs,
-            target,
             alpha_vs,
-            log_alpha,
         })
     }
 
@@ -292,64 +304,6 @@ impl OffPolicy for SacNets {
 
     fn deterministic(&self, _core: &Core, obs: &Tensor) -> Tensor {
         self.dist(obs).0.tanh()
-    }
-
-    fn update(&mut self, core: &mut Core, b: &Batch) -> Vec<(&'static str, f64)> {
-        let (ad, dev) = (core.act_dim, core.device);
-        let eps = normal_tensor(&mut core.rng, b.len, ad, dev);
-        let eps_next = normal_tensor(&mut core.rng, b.len, ad, dev);
-
-        // Actions of the current policy (kept for the actor loss, as SB3 does).
-        let (mu, ls) = self.dist(&b.obs);
-        let (a_pi, logp_pi) = squashed_sample(&mu, &ls, &eps);
-
-        // Temperature (eq. 18): alpha used below is the value before this step.
-        let alpha = self.log_alpha.detach().exp();
-        let alpha_loss =
-            -(&self.log_alpha * (logp_pi.detach() + self.target_entropy)).mean(Kind::Float);
-        self.alpha_opt.zero_grad();
-        alpha_loss.backward();
-        self.alpha_opt.step();
-
-        // Critics (eq. 5 with the soft value of eq. 3): per-objective soft Bellman target with
-        // the weighted twin minimum; the entropy bonus is added to every component (w sums to
-        // 1, so w . y gets it once).
-        let y = tch::no_grad(|| {
-            let (mu2, ls2) = self.dist(&b.next_obs);
-            let (a2, logp2) = squashed_sample(&mu2, &ls2, &eps_next);
-            let (t1, t2) = self.target.forward(&b.next_obs, &a2);
-            let next_q = twin_min(&t1, &t2, &core.w) - (&alpha * logp2).unsqueeze(1);
-            bellman_target(&b.rew, &b.done, &next_q, core.s.gamma)
-        });
-        let (q1, q2) = self.critic.forward(&b.obs, &b.act);
-        let c_loss = critic_loss(&q1, &q2, &y);
-        self.critic_opt.zero_grad();
-        c_loss.backward();
-        self.critic_opt.step();
-
-        // Actor (eq. 9): maximise min(w . Q1, w . Q2) - alpha log pi; the critics are frozen
-        // so the backward pass computes no critic parameter gradients.
-        self.critic_vs.freeze();
-        let (p1, p2) = self.critic.forward(&b.obs, &a_pi);
-        let q_pi = weighted(&p1, &core.w).minimum(&weighted(&p2, &core.w));
-        let a_loss = (&alpha * &logp_pi - q_pi).mean(Kind::Float);
-        self.actor_opt.zero_grad();
-        a_loss.backward();
-        self.actor_opt.step();
-        self.critic_vs.unfreeze();
-
-        // The target critics follow: theta' <- tau theta + (1 - tau) theta'.
-        soft_update_flat(
-            self.target_flat.params(),
-            self.critic_opt.params(),
-            core.s.tau,
-        );
-        vec![
-            ("critic", c_loss.double_value(&[])),
-            ("actor", a_loss.double_value(&[])),
-            ("ent_coef_loss", alpha_loss.double_value(&[])),
-            ("ent_coef", alpha.double_value(&[0])),
-        ]
     }
 
     /// Copies of all parameters (actor, critics, targets, alpha), fresh Adam states.
@@ -401,31 +355,34 @@ impl OffPolicy for SacNets {
         }
     }
 
-    type Fused = SacFused;
-
-    fn fuse(&self, core: &Core) -> Result<SacFused, PluginError> {
-        SacFused::take(
-            SacParts {
+    fn fuse(&self, core: &Core) -> Result<CpuOffPolicy, PluginError> {
+        fused_off::take(
+            OffStores {
                 actor: (&self.actor_vs, &self.actor_opt),
+                actor_target: None,
                 critic: (&self.critic_vs, &self.critic_opt),
                 target: &self.target_flat,
-                alpha: &self.alpha_opt,
-                target_entropy: self.target_entropy,
+                alpha: Some(&self.alpha_opt),
             },
             core,
+            2 * self.act_dim,
         )
     }
 
-    fn unfuse(&mut self, f: &SacFused) -> Result<(), PluginError> {
-        f.put(
-            &mut self.actor_opt,
-            &mut self.critic_opt,
-            &mut self.target_flat,
-            &mut self.alpha_opt,
+    fn unfuse(&mut self, nets: &CpuOffPolicy) -> Result<(), PluginError> {
+        fused_off::put(
+            nets,
+            OffParts {
+                actor: (&self.actor_vs, &mut self.actor_opt),
+                actor_target: None,
+                critic: (&self.critic_vs, &mut self.critic_opt),
+                target: &mut self.target_flat,
+                alpha: Some(&mut self.alpha_opt),
+            },
         )
     }
 
-    type Pop = SacPop;
+    type Pop = TorchOff;
 
     fn lockstep_with(&self, core: &Core, other: &Self, other_core: &Core) -> bool {
         self.cfg == other.cfg
@@ -437,164 +394,199 @@ impl OffPolicy for SacNets {
             && self.alpha_opt.steps() == other.alpha_opt.steps()
     }
 
-    fn gather(batch: &[&mut SacAgent]) -> Result<SacPop, PluginError> {
+    fn gather(batch: &[&mut SacAgent]) -> Result<TorchOff, PluginError> {
         let nets: Vec<&SacNets> = batch.iter().map(|a| &a.algo).collect();
         let vs =
             |f: &dyn Fn(&SacNets) -> &nn::VarStore| nets.iter().map(|n| f(n)).collect::<Vec<_>>();
         let opts =
             |f: &dyn Fn(&SacNets) -> &FlatAdam| nets.iter().map(|n| f(n)).collect::<Vec<_>>();
-        let actor = Stack::new(&vs(&|n| &n.actor_vs), Some(&opts(&|n| &n.actor_opt)))?;
-        let critic = Stack::new(&vs(&|n| &n.critic_vs), Some(&opts(&|n| &n.critic_opt)))?;
-        let alpha = Stack::new(&vs(&|n| &n.alpha_vs), Some(&opts(&|n| &n.alpha_opt)))?;
-        let target = Stack::new(&vs(&|n| &n.target_vs), None)?;
-        let core = &batch[0].core;
-        let depth = core.s.hidden.len() + 1;
-        let critic_l = critic.twin_layers("q", depth)?;
-        Ok(SacPop {
-            actor_l: actor.linear_layers("pi", depth)?,
-            critic_frozen: lockstep::detached(&critic_l),
-            critic_l,
-            target_l: target.twin_layers("q", depth)?,
-            log_alpha: alpha.get("log_alpha")?,
-            w: lockstep::weights(
-                &batch.iter().map(|a| &a.core).collect::<Vec<_>>(),
-                core.device,
-            ),
-            act_dim: core.act_dim,
-            activation: core.s.activation,
-            target_entropy: nets[0].target_entropy,
-            actor,
-            critic,
-            target,
-            alpha,
-        })
+        let parts = TorchParts {
+            actor: Stack::new(&vs(&|n| &n.actor_vs), Some(&opts(&|n| &n.actor_opt)))?,
+            actor_target: None,
+            critic: Stack::new(&vs(&|n| &n.critic_vs), Some(&opts(&|n| &n.critic_opt)))?,
+            target: Stack::new(&vs(&|n| &n.target_vs), None)?,
+            alpha: Some(Stack::new(
+                &vs(&|n| &n.alpha_vs),
+                Some(&opts(&|n| &n.alpha_opt)),
+            )?),
+        };
+        TorchOff::new(parts, &batch[0].core, 2 * nets[0].act_dim)
     }
 
-    fn scatter(pop: &SacPop, batch: &mut [&mut SacAgent]) {
+    fn scatter(pop: &TorchOff, batch: &mut [&mut SacAgent]) {
+        let p = &pop.parts;
         for (i, a) in batch.iter_mut().enumerate() {
             let n = &mut a.algo;
-            pop.actor.scatter(i, &n.actor_vs, Some(&mut n.actor_opt));
-            pop.critic.scatter(i, &n.critic_vs, Some(&mut n.critic_opt));
-            pop.target.scatter(i, &n.target_vs, None);
-            pop.alpha.scatter(i, &n.alpha_vs, Some(&mut n.alpha_opt));
+            p.actor.scatter(i, &n.actor_vs, Some(&mut n.actor_opt));
+            p.critic.scatter(i, &n.critic_vs, Some(&mut n.critic_opt));
+            p.target.scatter(i, &n.target_vs, None);
+            if let Some(alpha) = &p.alpha {
+                alpha.scatter(i, &n.alpha_vs, Some(&mut n.alpha_opt));
+            }
         }
     }
 
-    fn explore_pop(pop: &SacPop, batch: &mut [&mut SacAgent], obs: &Tensor) -> Tensor {
-        SacNets::pop_explore(pop, batch, obs)
+    fn explore_on<N: OffPolicyNets>(
+        nets: &mut N,
+        batch: &mut [&mut SacAgent],
+        obs: &[&[f32]],
+        n: usize,
+        out: &mut [&mut [f32]],
+    ) {
+        let mut cores: Vec<&mut Core> = batch.iter_mut().map(|a| &mut a.core).collect();
+        explore(nets, &mut cores, obs, n, out);
     }
 
-    fn update_pop(
-        pop: &mut SacPop,
+    fn update_on<N: OffPolicyNets>(
+        nets: &mut N,
         batch: &mut [&mut SacAgent],
-        b: &Batch,
+        b: &[&RawBatch],
     ) -> Vec<Vec<(&'static str, f64)>> {
-        SacNets::pop_update(pop, batch, b)
+        let target_entropy = batch[0].algo.target_entropy;
+        let mut cores: Vec<&mut Core> = batch.iter_mut().map(|a| &mut a.core).collect();
+        update(nets, &mut cores, b, target_entropy)
+    }
+
+    fn train_lockstep(
+        batch: &mut [&mut SacAgent],
+        envs: &mut [VecEnv],
+        iterations: usize,
+    ) -> Result<Vec<TrainReport>, PluginError> {
+        lockstep::train(batch, envs, iterations)
     }
 }
 
-/// The networks of N SAC agents trained in lockstep, stacked (see [`crate::offpolicy_lockstep`]).
-pub(crate) struct SacPop {
-    actor: Stack,
-    critic: Stack,
-    target: Stack,
-    alpha: Stack,
-    /// `baddbmm` operands of the actors, critics (with gradients, and frozen) and targets.
-    actor_l: Layers,
-    critic_l: Layers,
-    critic_frozen: Layers,
-    target_l: Layers,
-    /// `[N, 1]`.
-    log_alpha: Tensor,
-    /// The agents' weights, `[N, m, 1]`.
-    w: Tensor,
-    act_dim: usize,
-    activation: Activation,
+/// Each agent's weight as `f32`.
+fn weights(cores: &[&mut Core]) -> Vec<Vec<f32>> {
+    cores
+        .iter()
+        .map(|c| c.weight.iter().map(|&v| v as f32).collect())
+        .collect()
+}
+
+/// Each agent's rows of one field of its minibatch.
+fn field<'a>(b: &[&'a RawBatch], f: fn(&RawBatch) -> &Vec<f32>) -> Vec<&'a [f32]> {
+    b.iter().map(|b| f(b).as_slice()).collect()
+}
+
+/// SAC's exploration, its one definition, on any backend: the squashed Gaussian's sample
+/// ([`Squashed::sample`]) of each agent's actor on its observations `obs[i]` (`n` rows), the
+/// noise drawn from the agent's RNG before the actor runs, into `out[i]`.
+fn explore<N: OffPolicyNets>(
+    nets: &mut N,
+    cores: &mut [&mut Core],
+    obs: &[&[f32]],
+    n: usize,
+    out: &mut [&mut [f32]],
+) {
+    let ad = nets.dims().ad;
+    let eps: Vec<Vec<f32>> = cores
+        .iter_mut()
+        .map(|c| normal_vec(&mut c.rng, n * ad))
+        .collect();
+    let y = nets.actor_evaluate(obs, n, false);
+    for (i, o) in out.iter_mut().enumerate() {
+        o[..n * ad].copy_from_slice(&Squashed::sample(&y[i], &eps[i], ad, n, tanh).a);
+    }
+}
+
+/// SAC's update, its one definition, on any backend ([`OffPolicyNets`]) and for a population
+/// of `nets.agents()` agents (agent i: `cores[i]`, its minibatch `b[i]`; one agent is a
+/// population of one), in the order of the module docs: each agent's two noise draws from its
+/// own RNG, the temperature step, the critics' regression onto the soft Bellman target, the
+/// actor's step through the updated, frozen critics, the soft target update. Every loss head is
+/// [`mecbench_backend::heads`]'s. Each agent's losses.
+fn update<N: OffPolicyNets>(
+    nets: &mut N,
+    cores: &mut [&mut Core],
+    b: &[&RawBatch],
     target_entropy: f64,
-}
+) -> Vec<Vec<(&'static str, f64)>> {
+    let OffDims { ad, m, .. } = nets.dims();
+    let (k, rows) = (b.len(), b[0].len);
+    let (eps, eps_next): (Vec<Vec<f32>>, Vec<Vec<f32>>) = cores
+        .iter_mut()
+        .map(|c| {
+            let e = normal_vec(&mut c.rng, rows * ad);
+            (e, normal_vec(&mut c.rng, rows * ad))
+        })
+        .unzip();
+    let w = weights(cores);
+    let (obs, act) = (field(b, |b| &b.obs), field(b, |b| &b.act));
+    let next_obs = field(b, |b| &b.next_obs);
 
-impl SacPop {
-    fn dist(&self, obs: &Tensor) -> (Tensor, Tensor) {
-        split(
-            &lockstep::forward(&self.actor_l, obs, self.activation),
-            self.act_dim,
-        )
+    // The current policy's actions on obs (kept for the actor loss).
+    let y = nets.actor_forward(&obs, rows);
+    let pi: Vec<Squashed> = (0..k)
+        .map(|i| Squashed::sample(&y[i], &eps[i], ad, rows, tanh))
+        .collect();
+
+    // Temperature (eq. 18): alpha used below is the value before this step.
+    let log_alpha = nets.log_alpha();
+    let alpha: Vec<f32> = log_alpha.iter().map(|l| l.exp()).collect();
+    let (alpha_loss, alpha_grad): (Vec<f64>, Vec<f32>) = (0..k)
+        .map(|i| temperature_loss(log_alpha[i], &pi[i].logp, target_entropy))
+        .unzip();
+    nets.alpha_step(&alpha_grad);
+
+    // Critics (eq. 5 with the soft value of eq. 3): the soft Bellman target with the weighted
+    // twin minimum of the target critics at a fresh a' ~ pi(.|s').
+    let yn = nets.actor_evaluate(&next_obs, rows, false);
+    let next: Vec<Squashed> = (0..k)
+        .map(|i| Squashed::sample(&yn[i], &eps_next[i], ad, rows, tanh))
+        .collect();
+    let next_a: Vec<&[f32]> = next.iter().map(|s| s.a.as_slice()).collect();
+    let tq = nets.target_critics(&next_obs, &next_a, rows);
+    let gamma = cores[0].s.gamma as f32;
+    let mut dq: [Blocks; 2] = [vec![Vec::new(); k], vec![Vec::new(); k]];
+    let mut d = [Vec::new(), Vec::new()];
+    let mut c_loss = vec![0f64; k];
+    let mut target = Vec::new();
+    let q = nets.critic_forward(&obs, &act, rows);
+    for i in 0..k {
+        twin_min(&tq[0][i], &tq[1][i], &w[i], &mut target);
+        let entropy = Some((alpha[i], next[i].logp.as_slice()));
+        bellman_target(&mut target, &b[i].rew, &b[i].done, entropy, gamma, m);
+        c_loss[i] = twin_regression([&q[0][i], &q[1][i]], &target, rows, &mut d);
+        let [d0, d1] = std::mem::take(&mut d);
+        (dq[0][i], dq[1][i]) = (d0, d1);
     }
-}
+    nets.critic_step(&obs, &act, rows, &dq);
 
-/// The lockstep path of SAC (see [`crate::offpolicy_lockstep`]): the update of
-/// [`OffPolicy::update`] for N agents at once, each agent's tensors `[N, ...]`.
-impl SacNets {
-    fn pop_explore(pop: &SacPop, batch: &mut [&mut SacAgent], obs: &Tensor) -> Tensor {
-        let n = obs.size()[1] as usize;
-        let eps = lockstep::normals(batch, n, pop.act_dim);
-        let (mu, ls) = pop.dist(obs);
-        squashed_sample(&mu, &ls, &eps).0
+    // Actor (eq. 9): maximise min(w . Q1, w . Q2) - alpha log pi through the updated, frozen
+    // critics.
+    let pi_a: Vec<&[f32]> = pi.iter().map(|s| s.a.as_slice()).collect();
+    let qf = nets.critic_frozen(&obs, &pi_a, rows, 2);
+    let mut a_loss = vec![0f64; k];
+    let mut dqa: Vec<Blocks> = vec![vec![Vec::new(); k], vec![Vec::new(); k]];
+    for i in 0..k {
+        a_loss[i] = sac_actor_loss([&qf[0][i], &qf[1][i]], &w[i], &pi[i].logp, alpha[i], &mut d);
+        let [d0, d1] = std::mem::take(&mut d);
+        (dqa[0][i], dqa[1][i]) = (d0, d1);
     }
+    let ga = nets.action_grad(rows, &dqa);
+    let scale = 1.0 / rows as f32;
+    let dy: Blocks = (0..k)
+        .map(|i| {
+            let mut dy = Vec::new();
+            pi[i].grad(&ga[i], alpha[i] * scale, &eps[i], ad, rows, &mut dy);
+            dy
+        })
+        .collect();
+    nets.actor_step(&obs, rows, &dy);
 
-    fn pop_update(
-        pop: &mut SacPop,
-        batch: &mut [&mut SacAgent],
-        b: &Batch,
-    ) -> Vec<Vec<(&'static str, f64)>> {
-        let s = batch[0].core.s.clone();
-        let eps = lockstep::normals(batch, b.len, pop.act_dim);
-        let eps_next = lockstep::normals(batch, b.len, pop.act_dim);
-        let (mu, ls) = pop.dist(&b.obs);
-        let (a_pi, logp_pi) = squashed_sample(&mu, &ls, &eps);
-
-        let alpha = pop.log_alpha.detach().exp();
-        let alpha_loss = -(&pop.log_alpha * (logp_pi.detach() + pop.target_entropy)).mean_dim(
-            1,
-            false,
-            Kind::Float,
-        );
-        step(&mut pop.alpha, &alpha_loss);
-
-        let y = tch::no_grad(|| {
-            let (mu2, ls2) = pop.dist(&b.next_obs);
-            let (a2, logp2) = squashed_sample(&mu2, &ls2, &eps_next);
-            let (t1, t2) = lockstep::twin_forward(&pop.target_l, &b.next_obs, &a2, pop.activation);
-            let next_q = lockstep::twin_min(&t1, &t2, &pop.w) - (&alpha * logp2).unsqueeze(2);
-            bellman_target(&b.rew, &b.done, &next_q, s.gamma)
-        });
-        let (q1, q2) = lockstep::twin_forward(&pop.critic_l, &b.obs, &b.act, pop.activation);
-        let c_loss = lockstep::critic_losses(&q1, &q2, &y);
-        step(&mut pop.critic, &c_loss);
-
-        let (p1, p2) = lockstep::twin_forward(&pop.critic_frozen, &b.obs, &a_pi, pop.activation);
-        let q_pi = lockstep::weighted(&p1, &pop.w).minimum(&lockstep::weighted(&p2, &pop.w));
-        let a_loss = (&alpha * &logp_pi - q_pi).mean_dim(1, false, Kind::Float);
-        step(&mut pop.actor, &a_loss);
-
-        soft_update_flat(pop.target.params(), pop.critic.params(), s.tau);
-        let k = batch.len();
-        let all = mecbench_nn::nn::to_vec(&Tensor::stack(
-            &[c_loss, a_loss, alpha_loss, alpha.view([k as i64])],
-            0,
-        ));
-        (0..k)
-            .map(|i| {
-                let v = |r: usize| f64::from(all[r * k + i]);
-                vec![
-                    ("critic", v(0)),
-                    ("actor", v(1)),
-                    ("ent_coef_loss", v(2)),
-                    ("ent_coef", v(3)),
-                ]
-            })
-            .collect()
-    }
-}
-
-/// Zeroes the gradients of a trained stack, back-propagates the sum of the agents' `losses`
-/// and takes one Adam step.
-fn step(stack: &mut Stack, losses: &Tensor) {
-    if let Some(opt) = stack.opt.as_mut() {
-        opt.zero_grad();
-        losses.sum(Kind::Float).backward();
-        opt.step();
-    }
+    // The target critics follow: theta' <- tau theta + (1 - tau) theta'.
+    nets.soft_update_critics(cores[0].s.tau);
+    (0..k)
+        .map(|i| {
+            vec![
+                ("critic", c_loss[i]),
+                ("actor", a_loss[i]),
+                ("ent_coef_loss", alpha_loss[i]),
+                ("ent_coef", f64::from(alpha[i])),
+            ]
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -640,11 +632,12 @@ mod tests {
             let mut a = SacAgent::new(&cfg, &ctx).unwrap();
             let mut envs = VecEnv::new(&clock(3, truncates), 1, 1);
             a.train(&mut envs, 1).unwrap();
-            let b = a.core.buffer.gather(&[0, 1, 2], tch::Device::Cpu);
-            assert_eq!(mecbench_nn::nn::to_vec(&b.obs), vec![0.0, 1.0, 2.0]);
-            assert_eq!(mecbench_nn::nn::to_vec(&b.next_obs), vec![1.0, 2.0, 3.0]);
+            let mut b = RawBatch::default();
+            a.core.buffer.gather_raw(&[0, 1, 2], &mut b);
+            assert_eq!(b.obs, vec![0.0, 1.0, 2.0]);
+            assert_eq!(b.next_obs, vec![1.0, 2.0, 3.0]);
             let done = if truncates { 0.0 } else { 1.0 };
-            assert_eq!(mecbench_nn::nn::to_vec(&b.done), vec![0.0, 0.0, done]);
+            assert_eq!(b.done, vec![0.0, 0.0, done]);
             assert_eq!(envs.obs(), &[0.0]);
         }
     }

@@ -9,27 +9,35 @@
 //!   [`Td3Agent`]; storing and sampling transitions (lines 6-7): the shared loop
 //!   `offpolicy::train`;
 //! - target policy smoothing a~ = pi'(s') + eps, eps ~ clip(N(0, sigma~), -c, c) (eq. 15,
-//!   line 8): [`smoothed_target_action`];
+//!   line 8): [`mecbench_backend::heads::smoothed_target_action`] in [`update`];
 //! - clipped double Q y = r + gamma min_i Q'_i(s', a~) (eq. 10, line 9), the minimum taken on
 //!   the weighted value w . Q' ([`crate::critic::twin_min`]); the critics' regression (line 10);
 //! - delayed updates (section 5.2, lines 11-13): every `policy_delay` critic updates, the
 //!   deterministic policy gradient on w . Q1 (line 12) and the soft target updates
 //!   theta' <- tau theta + (1 - tau) theta' (line 13).
 
-use crate::critic::{bellman_target, critic_loss, twin_min, weighted, TwinCritic};
-use crate::fused_off::{Td3Fused, Td3Noise, Td3Parts};
+use crate::critic::TwinCritic;
+use crate::fused_off::{self, OffParts, OffStores};
 use crate::offpolicy::{Core, OffPolicy, OffPolicyAgent, Settings};
-use crate::offpolicy_lockstep::{self as lockstep, Layers, Stack};
-use crate::replay::Batch;
+use crate::offpolicy_lockstep::{self as lockstep, Stack, TorchOff, TorchParts};
+use crate::replay::RawBatch;
 use crate::validate::hidden_layers;
-use mecbench_nn::nn::{normal_tensor, seeded_init, Activation, Mlp};
-use mecbench_nn::optim::{soft_update_flat, AdamConfig, FlatAdam, FlatStore};
+use mecbench_backend::heads::{
+    bellman_target, noisy_action, smoothed_target_action, tanh_backward, td3_actor_loss, twin_min,
+    twin_regression,
+};
+use mecbench_backend::{Blocks, OffDims, OffPolicyNets};
+use mecbench_kernels::off_policy::CpuOffPolicy;
+use mecbench_nn::cpu::tanh;
+use mecbench_nn::nn::{normal_tensor, normal_vec, seeded_init, Activation, Mlp};
+use mecbench_nn::optim::{AdamConfig, FlatAdam, FlatStore};
 use mecbench_sdk::{
-    validate, BuildContext, Learner, LearnerInstance, LearnerWorkload, PluginError,
+    validate, Backend, BuildContext, Learner, LearnerInstance, LearnerWorkload, PluginError,
+    TrainReport, VecEnv,
 };
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
-use tch::{Kind, Tensor};
+use tch::Tensor;
 
 /// Multi-objective TD3. Defaults: docs/algorithms.md (replay 1e5, smoothing noise 0.2 clipped
 /// at 0.5, actor delay 2, exploration noise 0.1) and the TD3 authors' / stable-baselines3's
@@ -89,6 +97,11 @@ pub struct Td3 {
     /// A child task starts with a copy of its parent's replay buffer (the rewards are stored
     /// as vectors, so they hold under any weight); else with an empty one.
     pub inherit_replay: bool,
+    /// Which arithmetic trains it: `auto` (the project's CPU kernels on the CPU, libtorch on
+    /// CUDA), `cpu` or `torch` ([`mecbench_sdk::Backend`]). Written out only when not `auto`,
+    /// so the cells without it keep their hashes.
+    #[serde(skip_serializing_if = "Backend::is_auto")]
+    pub backend: Backend,
 }
 
 impl Default for Td3 {
@@ -111,6 +124,7 @@ impl Default for Td3 {
             target_noise_clip: 0.5,
             exploration_noise: 0.1,
             inherit_replay: true,
+            backend: Backend::Auto,
         }
     }
 }
@@ -131,6 +145,7 @@ impl Td3 {
             train_freq: self.train_freq,
             gradient_steps: self.gradient_steps,
             inherit_replay: self.inherit_replay,
+            backend: self.backend,
         }
     }
 }
@@ -158,6 +173,7 @@ mecbench_sdk::register_plugin! {
         "target_noise_clip" => "clip of the target action noise",
         "exploration_noise" => "std of the Gaussian exploration noise (action units)",
         "inherit_replay" => "a child task copies its parent's replay buffer",
+        "backend" => "auto, cpu (the project's kernels, CPU only) or torch (libtorch) (auto)",
     ],
 }
 
@@ -179,23 +195,15 @@ impl Learner for Td3 {
     }
 }
 
-/// Target policy smoothing (eq. 15, Algorithm 1 line 8): clip(a' + clip(std * noise, -clip,
-/// clip), -1, 1), with `noise` standard normal; the outer clip keeps a~ in the action range.
-pub(crate) fn smoothed_target_action(a: &Tensor, noise: &Tensor, std: f64, clip: f64) -> Tensor {
-    (a + (noise * std).clamp(-clip, clip)).clamp(-1.0, 1.0)
-}
-
 /// TD3's networks, optimisers and config: the algorithm of the agent [`Td3`] builds.
 pub struct Td3Nets {
     cfg: Td3,
     pub(crate) actor_vs: nn::VarStore,
     actor: Mlp,
     pub(crate) actor_target_vs: nn::VarStore,
-    actor_target: Mlp,
     pub(crate) critic_vs: nn::VarStore,
     critic: TwinCritic,
     pub(crate) target_vs: nn::VarStore,
-    target: TwinCritic,
     pub(crate) actor_opt: FlatAdam,
     pub(crate) critic_opt: FlatAdam,
     /// The target networks' parameters, each in one buffer (soft updates in one call).
@@ -216,7 +224,7 @@ impl Td3Nets {
         let actor_vs = nn::VarStore::new(core.device);
         let actor = Mlp::new(&(actor_vs.root() / "pi"), od, &s.hidden, ad, s.activation);
         let actor_target_vs = nn::VarStore::new(core.device);
-        let actor_target = Mlp::new(
+        Mlp::new(
             &(actor_target_vs.root() / "pi"),
             od,
             &s.hidden,
@@ -226,7 +234,7 @@ impl Td3Nets {
         let critic_vs = nn::VarStore::new(core.device);
         let critic = TwinCritic::new(&critic_vs.root(), (od, ad, m), s);
         let target_vs = nn::VarStore::new(core.device);
-        let target = TwinCritic::new(&target_vs.root(), (od, ad, m), s);
+        TwinCritic::new(&target_vs.root(), (od, ad, m), s);
         let opt = |vs: &nn::VarStore| {
             FlatAdam::new(vs, AdamConfig::new(s.learning_rate))
                 .map_err(|e| PluginError::Training(format!("td3: optimiser: {e}")))
@@ -240,11 +248,9 @@ impl Td3Nets {
             actor_vs,
             actor,
             actor_target_vs,
-            actor_target,
             critic_vs,
             critic,
             target_vs,
-            target,
             last_actor_loss: 0.0,
         })
     }
@@ -281,55 +287,6 @@ impl OffPolicy for Td3Nets {
 
     fn deterministic(&self, _core: &Core, obs: &Tensor) -> Tensor {
         self.policy(obs)
-    }
-
-    fn update(&mut self, core: &mut Core, b: &Batch) -> Vec<(&'static str, f64)> {
-        let (ad, dev) = (core.act_dim, core.device);
-        let noise = normal_tensor(&mut core.rng, b.len, ad, dev);
-        // Lines 8-9: the smoothed target action (eq. 15) and the clipped double-Q target
-        // (eq. 10), per objective, from the twin whose w . Q' is smaller.
-        let y = tch::no_grad(|| {
-            let a2 = self.actor_target.forward(&b.next_obs).tanh();
-            let a2 = smoothed_target_action(
-                &a2,
-                &noise,
-                self.cfg.target_policy_noise,
-                self.cfg.target_noise_clip,
-            );
-            let (t1, t2) = self.target.forward(&b.next_obs, &a2);
-            bellman_target(&b.rew, &b.done, &twin_min(&t1, &t2, &core.w), core.s.gamma)
-        });
-        // Line 10: both critics regress onto y.
-        let (q1, q2) = self.critic.forward(&b.obs, &b.act);
-        let c_loss = critic_loss(&q1, &q2, &y);
-        self.critic_opt.zero_grad();
-        c_loss.backward();
-        self.critic_opt.step();
-
-        if core.updates % self.cfg.policy_delay as u64 == 0 {
-            // Lines 11-13, delayed: the deterministic policy gradient on w . Q1 (line 12;
-            // critics frozen: no critic parameter gradients), then the soft target updates of
-            // critics and actor (line 13).
-            self.critic_vs.freeze();
-            let q = self.critic.forward_q1(&b.obs, &self.policy(&b.obs));
-            let a_loss = -weighted(&q, &core.w).mean(Kind::Float);
-            self.actor_opt.zero_grad();
-            a_loss.backward();
-            self.actor_opt.step();
-            self.critic_vs.unfreeze();
-            self.last_actor_loss = a_loss.double_value(&[]);
-            let tau = core.s.tau;
-            soft_update_flat(self.target_flat.params(), self.critic_opt.params(), tau);
-            soft_update_flat(
-                self.actor_target_flat.params(),
-                self.actor_opt.params(),
-                tau,
-            );
-        }
-        vec![
-            ("critic", c_loss.double_value(&[])),
-            ("actor", self.last_actor_loss),
-        ]
     }
 
     /// Copies of all parameters (actor, critics, targets), fresh Adam states.
@@ -370,38 +327,34 @@ impl OffPolicy for Td3Nets {
         self.actor_target_flat.relink();
     }
 
-    type Fused = Td3Fused;
-
-    fn fuse(&self, core: &Core) -> Result<Td3Fused, PluginError> {
-        Td3Fused::take(
-            Td3Parts {
+    fn fuse(&self, core: &Core) -> Result<CpuOffPolicy, PluginError> {
+        fused_off::take(
+            OffStores {
                 actor: (&self.actor_vs, &self.actor_opt),
-                actor_target: &self.actor_target_flat,
+                actor_target: Some(&self.actor_target_flat),
                 critic: (&self.critic_vs, &self.critic_opt),
                 target: &self.target_flat,
-                noise: Td3Noise {
-                    exploration: self.cfg.exploration_noise,
-                    target: self.cfg.target_policy_noise,
-                    clip: self.cfg.target_noise_clip,
-                    policy_delay: self.cfg.policy_delay,
-                },
-                last_actor_loss: self.last_actor_loss,
+                alpha: None,
             },
             core,
+            core.act_dim,
         )
     }
 
-    fn unfuse(&mut self, f: &Td3Fused) -> Result<(), PluginError> {
-        self.last_actor_loss = f.last_actor_loss;
-        f.put(
-            &mut self.actor_opt,
-            &mut self.actor_target_flat,
-            &mut self.critic_opt,
-            &mut self.target_flat,
+    fn unfuse(&mut self, nets: &CpuOffPolicy) -> Result<(), PluginError> {
+        fused_off::put(
+            nets,
+            OffParts {
+                actor: (&self.actor_vs, &mut self.actor_opt),
+                actor_target: Some(&mut self.actor_target_flat),
+                critic: (&self.critic_vs, &mut self.critic_opt),
+                target: &mut self.target_flat,
+                alpha: None,
+            },
         )
     }
 
-    type Pop = Td3Pop;
+    type Pop = TorchOff;
 
     fn lockstep_with(&self, core: &Core, other: &Self, other_core: &Core) -> bool {
         self.cfg == other.cfg
@@ -411,138 +364,175 @@ impl OffPolicy for Td3Nets {
             && self.critic_opt.steps() == other.critic_opt.steps()
     }
 
-    fn gather(batch: &[&mut Td3Agent]) -> Result<Td3Pop, PluginError> {
+    fn gather(batch: &[&mut Td3Agent]) -> Result<TorchOff, PluginError> {
         let nets: Vec<&Td3Nets> = batch.iter().map(|a| &a.algo).collect();
         let vs =
             |f: &dyn Fn(&Td3Nets) -> &nn::VarStore| nets.iter().map(|n| f(n)).collect::<Vec<_>>();
         let opts =
             |f: &dyn Fn(&Td3Nets) -> &FlatAdam| nets.iter().map(|n| f(n)).collect::<Vec<_>>();
-        let actor = Stack::new(&vs(&|n| &n.actor_vs), Some(&opts(&|n| &n.actor_opt)))?;
-        let critic = Stack::new(&vs(&|n| &n.critic_vs), Some(&opts(&|n| &n.critic_opt)))?;
-        let actor_target = Stack::new(&vs(&|n| &n.actor_target_vs), None)?;
-        let target = Stack::new(&vs(&|n| &n.target_vs), None)?;
+        let parts = TorchParts {
+            actor: Stack::new(&vs(&|n| &n.actor_vs), Some(&opts(&|n| &n.actor_opt)))?,
+            actor_target: Some(Stack::new(&vs(&|n| &n.actor_target_vs), None)?),
+            critic: Stack::new(&vs(&|n| &n.critic_vs), Some(&opts(&|n| &n.critic_opt)))?,
+            target: Stack::new(&vs(&|n| &n.target_vs), None)?,
+            alpha: None,
+        };
         let core = &batch[0].core;
-        let depth = core.s.hidden.len() + 1;
-        let critic_l = critic.twin_layers("q", depth)?;
-        Ok(Td3Pop {
-            actor_l: actor.linear_layers("pi", depth)?,
-            actor_target_l: actor_target.linear_layers("pi", depth)?,
-            critic_frozen: lockstep::detached(&critic_l),
-            critic_l,
-            target_l: target.twin_layers("q", depth)?,
-            w: lockstep::weights(
-                &batch.iter().map(|a| &a.core).collect::<Vec<_>>(),
-                core.device,
-            ),
-            cfg: nets[0].cfg.clone(),
-            act_dim: core.act_dim,
-            actor,
-            actor_target,
-            critic,
-            target,
-        })
+        TorchOff::new(parts, core, core.act_dim)
     }
 
-    fn scatter(pop: &Td3Pop, batch: &mut [&mut Td3Agent]) {
+    fn scatter(pop: &TorchOff, batch: &mut [&mut Td3Agent]) {
+        let p = &pop.parts;
         for (i, a) in batch.iter_mut().enumerate() {
             let n = &mut a.algo;
-            pop.actor.scatter(i, &n.actor_vs, Some(&mut n.actor_opt));
-            pop.critic.scatter(i, &n.critic_vs, Some(&mut n.critic_opt));
-            pop.actor_target.scatter(i, &n.actor_target_vs, None);
-            pop.target.scatter(i, &n.target_vs, None);
+            p.actor.scatter(i, &n.actor_vs, Some(&mut n.actor_opt));
+            p.critic.scatter(i, &n.critic_vs, Some(&mut n.critic_opt));
+            if let Some(t) = &p.actor_target {
+                t.scatter(i, &n.actor_target_vs, None);
+            }
+            p.target.scatter(i, &n.target_vs, None);
         }
     }
 
-    fn explore_pop(pop: &Td3Pop, batch: &mut [&mut Td3Agent], obs: &Tensor) -> Tensor {
-        let n = obs.size()[1] as usize;
-        let noise = lockstep::normals(batch, n, pop.act_dim);
-        (pop.policy(obs) + noise * pop.cfg.exploration_noise).clamp(-1.0, 1.0)
+    fn explore_on<N: OffPolicyNets>(
+        nets: &mut N,
+        batch: &mut [&mut Td3Agent],
+        obs: &[&[f32]],
+        n: usize,
+        out: &mut [&mut [f32]],
+    ) {
+        let ad = nets.dims().ad;
+        let std = batch[0].algo.cfg.exploration_noise as f32;
+        let noise: Vec<Vec<f32>> = batch
+            .iter_mut()
+            .map(|a| normal_vec(&mut a.core.rng, n * ad))
+            .collect();
+        let y = nets.actor_evaluate(obs, n, false);
+        for (i, o) in out.iter_mut().enumerate() {
+            noisy_action(&y[i], &noise[i], std, tanh, o);
+        }
     }
 
-    fn update_pop(
-        pop: &mut Td3Pop,
+    fn update_on<N: OffPolicyNets>(
+        nets: &mut N,
         batch: &mut [&mut Td3Agent],
-        b: &Batch,
+        b: &[&RawBatch],
     ) -> Vec<Vec<(&'static str, f64)>> {
-        let (gamma, tau) = (batch[0].core.s.gamma, batch[0].core.s.tau);
-        let act = pop.cfg.activation;
-        let noise = lockstep::normals(batch, b.len, pop.act_dim);
-        let y = tch::no_grad(|| {
-            let a2 = lockstep::forward(&pop.actor_target_l, &b.next_obs, act).tanh();
-            let a2 = smoothed_target_action(
-                &a2,
-                &noise,
-                pop.cfg.target_policy_noise,
-                pop.cfg.target_noise_clip,
-            );
-            let (t1, t2) = lockstep::twin_forward(&pop.target_l, &b.next_obs, &a2, act);
-            bellman_target(
-                &b.rew,
-                &b.done,
-                &lockstep::twin_min(&t1, &t2, &pop.w),
-                gamma,
-            )
-        });
-        let (q1, q2) = lockstep::twin_forward(&pop.critic_l, &b.obs, &b.act, act);
-        let c_loss = lockstep::critic_losses(&q1, &q2, &y);
-        step(&mut pop.critic, &c_loss);
-        let k = batch.len();
-        let c = if batch[0].core.updates % pop.cfg.policy_delay as u64 == 0 {
-            let (q, _) =
-                lockstep::twin_forward(&pop.critic_frozen, &b.obs, &pop.policy(&b.obs), act);
-            let a_loss = -lockstep::weighted(&q, &pop.w).mean_dim(1, false, Kind::Float);
-            step(&mut pop.actor, &a_loss);
-            soft_update_flat(pop.target.params(), pop.critic.params(), tau);
-            soft_update_flat(pop.actor_target.params(), pop.actor.params(), tau);
-            let all = mecbench_nn::nn::to_vec(&Tensor::stack(&[c_loss, a_loss], 0));
-            for (i, a) in batch.iter_mut().enumerate() {
-                a.algo.last_actor_loss = f64::from(all[k + i]);
-            }
-            all[..k].to_vec()
-        } else {
-            mecbench_nn::nn::to_vec(&c_loss)
-        };
+        let cfg = batch[0].algo.cfg.clone();
+        let mut cores: Vec<&mut Core> = batch.iter_mut().map(|a| &mut a.core).collect();
+        let (c_loss, a_loss) = update(&cfg, nets, &mut cores, b);
         batch
-            .iter()
-            .zip(c)
-            .map(|(a, c)| vec![("critic", f64::from(c)), ("actor", a.algo.last_actor_loss)])
+            .iter_mut()
+            .enumerate()
+            .map(|(i, a)| {
+                if let Some(l) = &a_loss {
+                    a.algo.last_actor_loss = l[i];
+                }
+                vec![("critic", c_loss[i]), ("actor", a.algo.last_actor_loss)]
+            })
             .collect()
     }
-}
 
-/// The networks of N TD3 agents trained in lockstep, stacked (see [`crate::offpolicy_lockstep`]).
-pub(crate) struct Td3Pop {
-    actor: Stack,
-    actor_target: Stack,
-    critic: Stack,
-    target: Stack,
-    /// `baddbmm` operands of the actors, their targets, the critics (with gradients, and
-    /// frozen) and their targets.
-    actor_l: Layers,
-    actor_target_l: Layers,
-    critic_l: Layers,
-    critic_frozen: Layers,
-    target_l: Layers,
-    /// The agents' weights, `[N, m, 1]`.
-    w: Tensor,
-    cfg: Td3,
-    act_dim: usize,
-}
-
-impl Td3Pop {
-    fn policy(&self, obs: &Tensor) -> Tensor {
-        lockstep::forward(&self.actor_l, obs, self.cfg.activation).tanh()
+    fn train_lockstep(
+        batch: &mut [&mut Td3Agent],
+        envs: &mut [VecEnv],
+        iterations: usize,
+    ) -> Result<Vec<TrainReport>, PluginError> {
+        lockstep::train(batch, envs, iterations)
     }
 }
 
-/// Zeroes the gradients of a trained stack, back-propagates the sum of the agents' `losses`
-/// and takes one Adam step.
-fn step(stack: &mut Stack, losses: &Tensor) {
-    if let Some(opt) = stack.opt.as_mut() {
-        opt.zero_grad();
-        losses.sum(Kind::Float).backward();
-        opt.step();
+/// TD3's update, its one definition, on any backend ([`OffPolicyNets`]) and for a population
+/// of `nets.agents()` agents (agent i: `cores[i]`, its minibatch `b[i]`; one agent is a
+/// population of one), Algorithm 1's lines 8-13: each agent's target noise from its own RNG,
+/// the smoothed target action (eq. 15), the clipped double-Q target (eq. 10) from the twin whose
+/// w . Q' is smaller, the critics' regression; every `policy_delay` updates the deterministic
+/// policy gradient on w . Q1 through the updated, frozen critics and the soft target updates.
+/// Every loss head is [`mecbench_backend::heads`]'s. Each agent's critic loss, and its actor
+/// loss where the actor stepped.
+fn update<N: OffPolicyNets>(
+    cfg: &Td3,
+    nets: &mut N,
+    cores: &mut [&mut Core],
+    b: &[&RawBatch],
+) -> (Vec<f64>, Option<Vec<f64>>) {
+    let OffDims { ad, m, .. } = nets.dims();
+    let (k, rows) = (b.len(), b[0].len);
+    let noise: Vec<Vec<f32>> = cores
+        .iter_mut()
+        .map(|c| normal_vec(&mut c.rng, rows * ad))
+        .collect();
+    let w: Vec<Vec<f32>> = cores
+        .iter()
+        .map(|c| c.weight.iter().map(|&v| v as f32).collect())
+        .collect();
+    let rows_of = |f: fn(&RawBatch) -> &Vec<f32>| -> Vec<&[f32]> {
+        b.iter().map(|b| f(b).as_slice()).collect()
+    };
+    let (obs, act, next_obs) = (
+        rows_of(|b| &b.obs),
+        rows_of(|b| &b.act),
+        rows_of(|b| &b.next_obs),
+    );
+
+    // Lines 8-9: the smoothed target action and the clipped double-Q target, per objective.
+    let (std, clip) = (cfg.target_policy_noise as f32, cfg.target_noise_clip as f32);
+    let t = nets.actor_evaluate(&next_obs, rows, true);
+    let a2: Blocks = (0..k)
+        .map(|i| {
+            let mut a = Vec::new();
+            smoothed_target_action(&t[i], &noise[i], std, clip, tanh, &mut a);
+            a
+        })
+        .collect();
+    let a2r: Vec<&[f32]> = a2.iter().map(Vec::as_slice).collect();
+    let tq = nets.target_critics(&next_obs, &a2r, rows);
+    let gamma = cores[0].s.gamma as f32;
+
+    // Line 10: both critics regress onto y.
+    let q = nets.critic_forward(&obs, &act, rows);
+    let mut dq: [Blocks; 2] = [vec![Vec::new(); k], vec![Vec::new(); k]];
+    let mut d = [Vec::new(), Vec::new()];
+    let mut target = Vec::new();
+    let mut c_loss = vec![0f64; k];
+    for i in 0..k {
+        twin_min(&tq[0][i], &tq[1][i], &w[i], &mut target);
+        bellman_target(&mut target, &b[i].rew, &b[i].done, None, gamma, m);
+        c_loss[i] = twin_regression([&q[0][i], &q[1][i]], &target, rows, &mut d);
+        let [d0, d1] = std::mem::take(&mut d);
+        (dq[0][i], dq[1][i]) = (d0, d1);
     }
+    nets.critic_step(&obs, &act, rows, &dq);
+
+    if cores[0].updates % cfg.policy_delay as u64 != 0 {
+        return (c_loss, None);
+    }
+    // Lines 11-13, delayed: the deterministic policy gradient on w . Q1 (line 12; critics
+    // frozen), then the soft target updates of critics and actor (line 13).
+    let a: Blocks = nets
+        .actor_forward(&obs, rows)
+        .into_iter()
+        .map(|y| y.into_iter().map(tanh).collect())
+        .collect();
+    let ar: Vec<&[f32]> = a.iter().map(Vec::as_slice).collect();
+    let qf = nets.critic_frozen(&obs, &ar, rows, 1);
+    let mut dq1: Blocks = vec![Vec::new(); k];
+    let a_loss: Vec<f64> = (0..k)
+        .map(|i| td3_actor_loss(&qf[0][i], &w[i], rows, &mut dq1[i]))
+        .collect();
+    let ga = nets.action_grad(rows, &[dq1]);
+    let dy: Blocks = (0..k)
+        .map(|i| {
+            let mut dy = Vec::new();
+            tanh_backward(&ga[i], &a[i], &mut dy);
+            dy
+        })
+        .collect();
+    nets.actor_step(&obs, rows, &dy);
+    let tau = cores[0].s.tau;
+    nets.soft_update_critics(tau);
+    nets.soft_update_actor(tau);
+    (c_loss, Some(a_loss))
 }
 
 #[cfg(test)]
@@ -601,9 +591,10 @@ mod tests {
     fn target_smoothing_clips_noise_and_action() {
         // std 0.2, clip 0.5: noise 3 -> 0.6 -> 0.5, then 0.9 + 0.5 -> 1 (action clip);
         // -1 -> -0.2; -10 -> -2 -> -0.5, -0.2 - 0.5 = -0.7; 0.25 -> 0.05.
-        let a = Tensor::from_slice(&[0.9f32, 0.0, -0.2, 0.0]).view([4, 1]);
-        let noise = Tensor::from_slice(&[3.0f32, -1.0, -10.0, 0.25]).view([4, 1]);
-        let s = mecbench_nn::nn::to_vec(&smoothed_target_action(&a, &noise, 0.2, 0.5));
+        // (The head squashes the target actor's outputs; the identity here.)
+        let (a, noise) = ([0.9f32, 0.0, -0.2, 0.0], [3.0f32, -1.0, -10.0, 0.25]);
+        let mut s = Vec::new();
+        smoothed_target_action(&a, &noise, 0.2, 0.5, |x| x, &mut s);
         let expect = [1.0f32, -0.2, -0.7, 0.05];
         for (x, e) in s.iter().zip(expect) {
             assert!((x - e).abs() < 1e-6, "{s:?} vs {expect:?}");

@@ -6,18 +6,19 @@
 //! sigma moves towards the batch's target variance (eqs. 31 and 30).
 
 use crate::onpolicy::{Core, OnPolicy, OnPolicyAgent};
-use crate::policy::Dims;
+use crate::rollout::Rollout;
 use crate::validate::{check_losses, hidden_layers, invalid};
 use crate::{advantage, fused, lockstep, rollout};
+use mecbench_backend::heads::squared_error;
+use mecbench_backend::{AcDims, AcGrads, ActorCritics, AdamStep};
 use mecbench_nn::nn::Activation;
 use mecbench_nn::optim::{AdamConfig, FlatAdam};
 use mecbench_sdk::{
-    validate, BuildContext, Learner, LearnerInstance, LearnerWorkload, PluginError, VecEnv,
+    validate, Backend, BuildContext, Learner, LearnerInstance, LearnerWorkload, PluginError, VecEnv,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use tch::{Kind, Tensor};
 
 /// Target distribution learning, direct method. Defaults are the reference code's
 /// (docs/algorithms.md, "MOPG").
@@ -78,6 +79,11 @@ pub struct Tdl {
     /// How a sample's advantage sets its target mean's step: `sign` (the paper's eq. 28) or
     /// `scaled` (a departure: the step times A_w / mean |A_w| of the batch, capped at 3).
     pub mean_target: MeanTarget,
+    /// Which arithmetic trains it: `auto` (the project's CPU kernels on the CPU, libtorch on
+    /// CUDA), `cpu` or `torch` ([`mecbench_sdk::Backend`]). Written out only when not `auto`,
+    /// so the cells without it keep their hashes.
+    #[serde(skip_serializing_if = "Backend::is_auto")]
+    pub backend: Backend,
 }
 
 /// How eq. 28 turns a sample's weighted advantage A_w into the size of its target mean's step.
@@ -116,6 +122,7 @@ impl Default for Tdl {
             hidden: vec![64, 64],
             activation: Activation::Tanh,
             mean_target: MeanTarget::Sign,
+            backend: Backend::Auto,
         }
     }
 }
@@ -143,6 +150,7 @@ mecbench_sdk::register_plugin! {
         "hidden" => "hidden layer sizes of actor and critic ([64, 64])",
         "activation" => "hidden activation, tanh or relu (tanh)",
         "mean_target" => "eq. 28's step per sample: sign (the paper's) or scaled by A_w / mean |A_w| (sign)",
+        "backend" => "auto, cpu (the project's kernels, CPU only) or torch (libtorch) (auto)",
     ],
 }
 
@@ -391,161 +399,172 @@ fn targets(
     }
 }
 
-impl TdlState {
-    /// [`OnPolicy::iterate`] by the fused update (`fused`) or by libtorch's.
-    fn iterate_by(
-        &mut self,
-        core: &mut Core,
-        opt: &mut FlatAdam,
-        envs: &mut VecEnv,
-        fused: bool,
-    ) -> Result<Vec<(String, f64)>, PluginError> {
-        let cfg = &self.cfg;
-        let n = envs.len();
-        let ad = core.dims.ad;
-        let m = core.dims.m;
-        let steps = (cfg.steps_per_iter / n).max(1);
-        let sigma_old = self.sigma.clone();
-        // Line 1: T transitions.
-        let ro = core.collect(envs, steps, &sigma32(&self.sigma), cfg.gamma);
-        if fused {
-            return self.update_fused(core, opt, &ro, n);
-        }
-        let ev = core.evaluate(&ro);
-        let rows = ro.len();
-        let mu_old = mecbench_nn::nn::to_vec(&ev.means);
+/// TDL's regressions (lines 5-9 of Algorithm 4), their one definition, over any backend
+/// ([`ActorCritics`]) and for a population of `pop.agents()` agents (agent i: `cores[i]`, its
+/// rollout `ros[i]` collected with exploration `sigma_old[i]`, its step size `lrs[i]`; one
+/// agent is a population of one): the evaluation of each rollout by the networks that
+/// collected it and its targets (lines 2-4), then E T / M regressions of the actor's mean onto
+/// the target means and (for the first `value_epochs` epochs) of the critic onto the returns,
+/// each agent in its own minibatch order: the squared-error head of
+/// [`mecbench_backend::heads`] on the networks' outputs, then the backend's step (backward,
+/// Adam; no clip). Returns each agent's targets and its regressions' sums and counts
+/// `(policy, n, value, n)`.
+#[allow(clippy::type_complexity)]
+fn update<P: ActorCritics>(
+    cfg: &Tdl,
+    pop: &mut P,
+    cores: &mut [&mut Core],
+    ros: &[Rollout],
+    sigma_old: &[Vec<f64>],
+    lrs: &[f64],
+) -> Vec<(TdlTargets, (f64, usize, f64, usize))> {
+    let AcDims { od, ad, m } = pop.dims();
+    let na = pop.agents();
+    let (rows, n) = (ros[0].len(), ros[0].n);
+    let obs: Vec<&[f32]> = ros.iter().map(|r| r.obs.as_slice()).collect();
+    let mut ev = pop.evaluate(&obs, rows, true, true);
+    let last: Vec<&[f32]> = ros.iter().map(|r| r.last_obs.as_slice()).collect();
+    let lv = pop.evaluate(&last, n, false, true);
+    let mut out = Vec::with_capacity(na);
+    for i in 0..na {
+        let values: Vec<f64> = ev.values[i].iter().map(|&v| f64::from(v)).collect();
+        let last_values: Vec<f64> = lv.values[i].iter().map(|&v| f64::from(v)).collect();
+        let mu_old = std::mem::take(&mut ev.means[i]);
         let t = targets(
             cfg,
-            core,
-            &ro,
+            cores[i],
+            &ros[i],
             n,
-            &sigma_old,
-            &ev.values,
-            &ev.last_values,
+            &sigma_old[i],
+            &values,
+            &last_values,
             mu_old,
         );
-        let TdlTargets {
-            mu_hat, returns, ..
-        } = &t;
-
-        let dev = core.device;
-        let mu_hat_t = mecbench_nn::nn::matrix(mu_hat, rows, ad, dev);
-        let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
-        let ret_t = mecbench_nn::nn::matrix(&ret32, rows, m, dev);
-        let lr = linear_schedule(
-            cfg.learning_rate,
-            cfg.learning_rate_final,
-            core.iteration,
-            cfg.learning_rate_decay_iters,
-        );
-        opt.set_lr(lr);
-
-        // Lines 5-9: E T / M regressions of mu onto mu_hat and of the critic onto the returns.
-        let (mut pl_sum, mut pl_n, mut vl_sum, mut vl_n) = (0.0, 0usize, 0.0, 0usize);
-        for epoch in 0..cfg.epochs {
-            let train_critic = epoch < cfg.value_epochs && cfg.value_loss_coef > 0.0;
-            for idx in rollout::minibatches(rows, cfg.minibatch_size, &mut core.rng) {
-                let ix = Tensor::from_slice(&idx).to_device(dev);
-                let obs = ev.obs.index_select(0, &ix);
-                let target = mu_hat_t.index_select(0, &ix);
-                let (mean, values) = core.ac.forward(&obs);
-                let pl = mean.mse_loss(&target, tch::Reduction::Mean);
-                let loss = if train_critic {
-                    let vl = core.value_loss(&values, &ret_t.index_select(0, &ix));
-                    vl_sum += vl.double_value(&[]);
-                    vl_n += 1;
-                    &pl + vl * cfg.value_loss_coef
-                } else {
-                    pl.shallow_clone()
-                };
-                opt.zero_grad();
-                loss.backward();
-                opt.step();
-                pl_sum += pl.double_value(&[]);
-                pl_n += 1;
-            }
-        }
-        core.iteration += 1;
-        core.refresh_cpu()?;
-        self.finish(
-            &t,
-            ro.noise.as_slice(),
-            &sigma_old,
-            (pl_sum, pl_n, vl_sum, vl_n),
-            lr,
-        )
+        out.push((t, (0.0, 0usize, 0.0, 0usize)));
     }
-
-    /// Lines 2-11 of Algorithm 4 on the rollout `ro` (of `n` env copies) by the fused update
-    /// (`crate::fused`): the same targets, regressions, sigma update and losses as the libtorch
-    /// update of [`OnPolicy::iterate`], to float tolerance.
-    fn update_fused(
-        &mut self,
-        core: &mut Core,
-        opt: &mut FlatAdam,
-        ro: &crate::rollout::Rollout,
-        n: usize,
-    ) -> Result<Vec<(String, f64)>, PluginError> {
-        let cfg = &self.cfg;
-        let Dims { od, ad, m } = core.dims;
-        let sigma_old = self.sigma.clone();
-        let rows = ro.len();
-        let mut f = fused::Fused::take(core, opt)?;
-        let ev = f.evaluate(ro);
-        let t = targets(
-            cfg,
-            core,
-            ro,
-            n,
-            &sigma_old,
-            &ev.values,
-            &ev.last_values,
-            ev.means,
-        );
-        let TdlTargets {
-            mu_hat, returns, ..
-        } = &t;
-        let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
-        let lr = linear_schedule(
-            cfg.learning_rate,
-            cfg.learning_rate_final,
-            core.iteration,
-            cfg.learning_rate_decay_iters,
-        );
-        opt.set_lr(lr);
-        let adam = opt.config();
-        let (mut pl_sum, mut pl_n, mut vl_sum, mut vl_n) = (0.0, 0usize, 0.0, 0usize);
-        let (mut obs, mut target, mut ret) = (Vec::new(), Vec::new(), Vec::new());
-        for epoch in 0..cfg.epochs {
-            let train_critic = epoch < cfg.value_epochs && cfg.value_loss_coef > 0.0;
-            for idx in rollout::minibatches(rows, cfg.minibatch_size, &mut core.rng) {
+    let ret32: Vec<Vec<f32>> = out
+        .iter()
+        .map(|(t, _)| t.returns.iter().map(|&x| x as f32).collect())
+        .collect();
+    let mut mbs: Vec<(Vec<f32>, Vec<f32>, Vec<f32>)> = vec![Default::default(); na];
+    let (mut dmean, mut dvalue) = (vec![Vec::new(); na], vec![Vec::new(); na]);
+    for epoch in 0..cfg.epochs {
+        let train_critic = epoch < cfg.value_epochs && cfg.value_loss_coef > 0.0;
+        let orders: Vec<Vec<Vec<i64>>> = cores
+            .iter_mut()
+            .map(|c| rollout::minibatches(rows, cfg.minibatch_size, &mut c.rng))
+            .collect();
+        for (k, first) in orders[0].iter().enumerate() {
+            for (i, (obs, target, ret)) in mbs.iter_mut().enumerate() {
                 obs.clear();
                 target.clear();
                 ret.clear();
-                for &r in &idx {
+                let mu_hat = &out[i].0.mu_hat;
+                for &r in &orders[i][k] {
                     let r = r as usize;
-                    obs.extend_from_slice(&ro.obs[r * od..(r + 1) * od]);
+                    obs.extend_from_slice(&ros[i].obs[r * od..(r + 1) * od]);
                     target.extend_from_slice(&mu_hat[r * ad..(r + 1) * ad]);
-                    ret.extend_from_slice(&ret32[r * m..(r + 1) * m]);
+                    ret.extend_from_slice(&ret32[i][r * m..(r + 1) * m]);
                 }
-                let (pl, vl) = f.regression_step(
-                    &obs,
-                    &target,
-                    train_critic.then_some(ret.as_slice()),
-                    idx.len(),
-                    cfg.value_loss_coef,
-                    adam,
-                );
-                if train_critic {
-                    vl_sum += vl;
-                    vl_n += 1;
-                }
-                pl_sum += pl;
-                pl_n += 1;
             }
+            let b = first.len();
+            let x: Vec<&[f32]> = mbs.iter().map(|mb| mb.0.as_slice()).collect();
+            let y = pop.forward(&x, b, train_critic);
+            let scale = 2.0 / (b * ad) as f32;
+            let scale_v = (cfg.value_loss_coef * 2.0 / b as f64) as f32;
+            for i in 0..na {
+                let (_, target, ret) = &mbs[i];
+                dmean[i].resize(b * ad, 0.0);
+                let mut pl = 0f32;
+                for r in 0..b {
+                    let ra = r * ad..(r + 1) * ad;
+                    let (y, t) = (&y.means[i][ra.clone()], &target[ra.clone()]);
+                    squared_error(y, t, scale, &mut dmean[i][ra], &mut pl);
+                }
+                let sums = &mut out[i].1;
+                sums.0 += f64::from(pl / (b * ad) as f32);
+                sums.1 += 1;
+                if train_critic {
+                    dvalue[i].resize(b * m, 0.0);
+                    let mut vl = 0f32;
+                    for r in 0..b {
+                        let rm = r * m..(r + 1) * m;
+                        let (v, t) = (&y.values[i][rm.clone()], &ret[rm.clone()]);
+                        squared_error(v, t, scale_v, &mut dvalue[i][rm], &mut vl);
+                    }
+                    sums.2 += f64::from(vl / (b * m) as f32 * m as f32);
+                    sums.3 += 1;
+                }
+            }
+            let grads = AcGrads {
+                dmean: &dmean,
+                dvalue: train_critic.then_some(dvalue.as_slice()),
+                dlog_std: None,
+            };
+            let step = AdamStep {
+                lr: lrs,
+                max_grad_norm: None,
+            };
+            pop.step(&x, b, &grads, &step);
         }
-        f.put(core, opt)?;
-        self.finish(&t, &ro.noise, &sigma_old, (pl_sum, pl_n, vl_sum, vl_n), lr)
+    }
+    out
+}
+
+impl TdlState {
+    /// The step size of the iteration an agent at `iteration` starts (line 5's schedule).
+    fn lr(&self, iteration: u64) -> f64 {
+        let cfg = &self.cfg;
+        linear_schedule(
+            cfg.learning_rate,
+            cfg.learning_rate_final,
+            iteration,
+            cfg.learning_rate_decay_iters,
+        )
+    }
+
+    /// Lines 2-11 of Algorithm 4 for one agent on its rollout `ro`: [`update`] on its backend,
+    /// then [`TdlState::finish`].
+    fn iterate_one(
+        &mut self,
+        core: &mut Core,
+        opt: &mut FlatAdam,
+        ro: &Rollout,
+    ) -> Result<Vec<(String, f64)>, PluginError> {
+        let sigma_old = vec![self.sigma.clone()];
+        let lr = self.lr(core.iteration);
+        opt.set_lr(lr);
+        let mut res = if core.fused {
+            let mut ac = fused::take(core, opt)?;
+            let res = update(
+                &self.cfg,
+                &mut ac,
+                &mut [&mut *core],
+                std::slice::from_ref(ro),
+                &sigma_old,
+                &[lr],
+            );
+            fused::put(ac, core, opt)?;
+            res
+        } else {
+            let mut pop = lockstep::PopNet::gather(&[&*core], &[&*opt])?;
+            let res = update(
+                &self.cfg,
+                &mut pop,
+                &mut [&mut *core],
+                std::slice::from_ref(ro),
+                &sigma_old,
+                &[lr],
+            );
+            pop.scatter(&mut [&mut *opt]);
+            core.iteration += 1;
+            core.refresh_cpu()?;
+            res
+        };
+        let (t, sums) = res
+            .pop()
+            .ok_or_else(|| PluginError::Training("tdl: no agent".into()))?;
+        self.finish(&t, &ro.noise, &sigma_old[0], sums, lr)
     }
 
     /// Lines 10-11 of Algorithm 4 after the regressions (sigma from the batch's target
@@ -597,7 +616,7 @@ impl OnPolicy for TdlState {
         if cfg.num_envs > cfg.steps_per_iter {
             return Err(invalid("tdl", "num_envs", "exceeds steps_per_iter"));
         }
-        Core::new("tdl", ctx, &cfg.hidden, cfg.activation, None)
+        Core::new("tdl", ctx, &cfg.hidden, cfg.activation, None, cfg.backend)
     }
 
     fn optimiser(&self, core: &Core) -> Result<FlatAdam, PluginError> {
@@ -609,15 +628,16 @@ impl OnPolicy for TdlState {
         sigma32(&self.sigma)
     }
 
-    /// One iteration of Algorithm 4.
+    /// One iteration of Algorithm 4 (line 1: T transitions; then [`TdlState::iterate_one`]).
     fn iterate(
         &mut self,
         core: &mut Core,
         opt: &mut FlatAdam,
         envs: &mut VecEnv,
     ) -> Result<Vec<(String, f64)>, PluginError> {
-        let fused = fused::fused_update(core.device);
-        self.iterate_by(core, opt, envs, fused)
+        let steps = (self.cfg.steps_per_iter / envs.len()).max(1);
+        let ro = core.collect(envs, steps, &sigma32(&self.sigma), self.cfg.gamma);
+        self.iterate_one(core, opt, &ro)
     }
 
     fn lockstep_with(&self, other: &Self) -> bool {
@@ -625,156 +645,47 @@ impl OnPolicy for TdlState {
     }
 
     /// [`OnPolicy::iterate`] for every agent of `batch` at once (see `crate::lockstep`): each
-    /// agent's rollout, targets, sigma, step size and minibatch order as alone, each layer of
-    /// all agents one batched call.
+    /// agent's rollout, targets, sigma, step size and minibatch order as alone. On the CPU
+    /// backend each agent's update is its own computation, the agents in parallel; on
+    /// libtorch's, one [`update`] of the whole population, each layer of all agents one
+    /// batched call.
     fn iterate_lockstep(
         batch: &mut [&mut TdlAgent],
         envs: &mut [VecEnv],
     ) -> Result<Vec<Vec<(String, f64)>>, PluginError> {
         let cfg = batch[0].algo.cfg.clone();
-        let na = batch.len();
         let n = envs[0].len();
-        let (od, ad, m) = (
-            batch[0].core.dims.od,
-            batch[0].core.dims.ad,
-            batch[0].core.dims.m,
-        );
         let steps = (cfg.steps_per_iter / n).max(1);
-        let sigma_old: Vec<Vec<f64>> = batch.iter().map(|a| a.algo.sigma.clone()).collect();
-        let sigmas: Vec<Vec<f32>> = sigma_old.iter().map(|s| sigma32(s)).collect();
+        let sigmas: Vec<Vec<f32>> = batch.iter().map(|a| sigma32(&a.algo.sigma)).collect();
         let ros = lockstep::collect_all(batch, envs, steps, &sigmas, cfg.gamma);
-        if fused::fused_update(batch[0].core.device) {
-            // Each agent's update is its own computation: the agents in parallel.
+        if batch[0].core.fused {
             return batch
                 .par_iter_mut()
                 .zip(ros.par_iter())
                 .map(|(a, ro)| {
                     let a = &mut **a;
-                    a.algo.update_fused(&mut a.core, &mut a.opt, ro, n)
+                    a.algo.iterate_one(&mut a.core, &mut a.opt, ro)
                 })
                 .collect();
+        }
+        let sigma_old: Vec<Vec<f64>> = batch.iter().map(|a| a.algo.sigma.clone()).collect();
+        let lrs: Vec<f64> = batch.iter().map(|a| a.algo.lr(a.core.iteration)).collect();
+        for (a, &lr) in batch.iter_mut().zip(&lrs) {
+            a.opt.set_lr(lr);
         }
         let mut pop = lockstep::gather(batch)?;
-        let ev = lockstep::evaluate(&pop, &ros);
-        let rows = ros[0].len();
-        let dev = pop.device;
-        let mut parts = Vec::with_capacity(na);
-        let mut stats = Vec::with_capacity(na);
-        let mut lrs = Vec::with_capacity(na);
-        for (i, a) in batch.iter().enumerate() {
-            let ro = &ros[i];
-            let adv = advantage::gae(
-                &ro.rewards,
-                &ev.values[i],
-                &ro.dones,
-                &ev.last_values[i],
-                (n, m),
-                cfg.gamma,
-                cfg.gae_lambda,
-            );
-            let aw = advantage::weighted_advantages(&adv, &a.core.weight, &a.core.norm.ret_scale());
-            let returns = advantage::discounted_returns(
-                &ro.rewards,
-                &ro.dones,
-                &ev.last_values[i],
-                n,
-                m,
-                cfg.gamma,
-            );
-            let mu_old = mecbench_nn::nn::to_vec(&ev.means.select(0, i as i64));
-            let mu_hat = target_means_with(
-                &mu_old,
-                &ro.noise,
-                &sigma_old[i],
-                &aw,
-                cfg.y2_max,
-                cfg.mean_target,
-            );
-            let var_hat = target_variances(&ro.actions, &mu_old, &sigma_old[i], &aw);
-            let ret32: Vec<f32> = returns.iter().map(|&x| x as f32).collect();
-            parts.push(Tensor::cat(
-                &[
-                    ev.obs.select(0, i as i64),
-                    mecbench_nn::nn::matrix(&mu_hat, rows, ad, dev),
-                    mecbench_nn::nn::matrix(&ret32, rows, m, dev),
-                ],
-                1,
-            ));
-            lrs.push(linear_schedule(
-                cfg.learning_rate,
-                cfg.learning_rate_final,
-                a.core.iteration,
-                cfg.learning_rate_decay_iters,
-            ));
-            stats.push((aw, mu_old, mu_hat, var_hat));
-        }
-        let data = Tensor::stack(&parts, 0);
-        let zeros = || Tensor::zeros([na as i64], (Kind::Float, dev));
-        let (mut pl_sum, mut pl_n, mut vl_sum, mut vl_n) = (zeros(), 0usize, zeros(), 0usize);
-        let dims: &[i64] = &[1, 2];
-        for epoch in 0..cfg.epochs {
-            let train_critic = epoch < cfg.value_epochs && cfg.value_loss_coef > 0.0;
-            let orders: Vec<Vec<i64>> = batch
-                .iter_mut()
-                .map(|a| {
-                    rollout::minibatches(rows, cfg.minibatch_size, &mut a.core.rng)
-                        .into_iter()
-                        .flatten()
-                        .collect()
-                })
-                .collect();
-            let len = orders[0].len() as i64;
-            let size = len.min(cfg.minibatch_size as i64);
-            let shuffled = lockstep::gather_epoch(&data, &orders, rows);
-            let obs_e = shuffled.narrow(2, 0, od as i64);
-            let mu_e = shuffled.narrow(2, od as i64, ad as i64);
-            let ret_e = shuffled.narrow(2, (od + ad) as i64, m as i64);
-            for k in 0..len / size {
-                let rows_k = |t: &Tensor| t.narrow(1, k * size, size);
-                let (mean, values) = pop.forward(&rows_k(&obs_e));
-                let pl = (mean - rows_k(&mu_e))
-                    .square()
-                    .mean_dim(dims, false, Kind::Float);
-                let loss = if train_critic {
-                    let vl = (values - rows_k(&ret_e))
-                        .square()
-                        .mean_dim(dims, false, Kind::Float)
-                        * m as f64;
-                    tch::no_grad(|| vl_sum += vl.detach());
-                    vl_n += 1;
-                    &pl + vl * cfg.value_loss_coef
-                } else {
-                    pl.shallow_clone()
-                };
-                pop.step(&loss, None, &lrs);
-                tch::no_grad(|| pl_sum += pl.detach());
-                pl_n += 1;
-            }
-        }
+        let mut cores: Vec<&mut Core> = batch.iter_mut().map(|a| &mut a.core).collect();
+        let res = update(&cfg, &mut pop, &mut cores, &ros, &sigma_old, &lrs);
         lockstep::scatter(&pop, batch)?;
-        let (pl_sum, vl_sum) = (
-            mecbench_nn::nn::to_vec(&pl_sum),
-            mecbench_nn::nn::to_vec(&vl_sum),
-        );
-        let mut out = Vec::with_capacity(na);
-        for (i, (a, (aw, mu_old, mu_hat, var_hat))) in batch.iter_mut().zip(stats).enumerate() {
-            let sigma_batch = batch_sigma(&var_hat, ad);
-            a.algo.sigma = sigma_update(&sigma_batch, &sigma_old[i], cfg.phi);
-            a.opt.set_lr(lrs[i]);
-            let positive = aw.iter().filter(|&&x| x > 0.0).count() as f64 / rows.max(1) as f64;
-            let (drive, spread) = target_drive(&mu_old, &mu_hat, &ros[i].noise, &sigma_old[i], &aw);
-            let mut losses = vec![
-                ("policy".into(), f64::from(pl_sum[i]) / pl_n.max(1) as f64),
-                ("value".into(), f64::from(vl_sum[i]) / vl_n.max(1) as f64),
-                ("sigma".into(), a.algo.sigma.iter().sum::<f64>() / ad as f64),
-                ("positive_adv".into(), positive),
-                ("lr".into(), lrs[i]),
-            ];
-            losses.extend((0..ad).map(|j| (format!("drive_{j}"), drive[j])));
-            losses.extend((0..ad).map(|j| (format!("spread_{j}"), spread[j])));
-            out.push(check_losses(losses)?);
-        }
-        Ok(out)
+        batch
+            .iter_mut()
+            .zip(res)
+            .enumerate()
+            .map(|(i, (a, (t, sums)))| {
+                a.algo
+                    .finish(&t, &ros[i].noise, &sigma_old[i], sums, lrs[i])
+            })
+            .collect()
     }
 
     fn extra(&self) -> Result<serde_json::Value, PluginError> {
@@ -987,8 +898,10 @@ mod tests {
     /// the same agent and env, two iterations of `tiny` (with the critic trained in the first
     /// of three epochs only) by each end with parameters and sigma equal to float tolerance,
     /// and losses that agree, while training moved the parameters far more than that.
+    /// The CPU backend and libtorch's run the one update to the same weights, sigma, step
+    /// count and losses, to float tolerance.
     #[test]
-    fn the_fused_update_agrees_with_libtorchs() {
+    fn the_cpu_and_torch_backends_agree() {
         tch::set_num_threads(1);
         let f = pendulum();
         let cfg = Tdl {
@@ -998,13 +911,12 @@ mod tests {
         };
         let run = |fused: bool| {
             let mut a = agent(&cfg, &f, &[1.0], 9);
+            a.core.fused = fused;
+            a.core.refresh_cpu().unwrap();
             let mut envs = VecEnv::new(&f, 2, 31);
             let mut losses = Vec::new();
             for _ in 0..2 {
-                losses = a
-                    .algo
-                    .iterate_by(&mut a.core, &mut a.opt, &mut envs, fused)
-                    .unwrap();
+                losses = a.algo.iterate(&mut a.core, &mut a.opt, &mut envs).unwrap();
             }
             (a, losses)
         };

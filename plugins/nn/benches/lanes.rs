@@ -1,6 +1,7 @@
 //! What the AVX copies of the fused path's elementwise loops buy (`mecbench_nn::cpu`, the
 //! `lanes!` functions; issue 18): the same work timed in child processes of the AVX build and
-//! of the baseline SSE one (`MECBENCH_EXACT_LANES=1`, the same bits), 6 of each alternated,
+//! of the baseline SSE one (`mecbench_kernels::Kernels::narrow`, the same bits), 6 of each
+//! alternated (each child selects its build, named by its `MECBENCH_LANES_CHILD` marker),
 //! each figure the best of 7 runs of about 0.1 s of the thread's CPU time, then the best of
 //! the 6. The work is one minibatch of the
 //! on-policy update on the UAV-MEC paper env's shapes: both members (actor and critic) of a
@@ -10,6 +11,7 @@
 //!
 //! Run: `cargo bench -p mecbench-nn --bench lanes`
 
+use mecbench_kernels::Kernels;
 use mecbench_nn::cpu::{self, AdamState, CpuNet, LayerAt};
 use mecbench_nn::nn::Activation;
 
@@ -102,8 +104,11 @@ fn measure() -> Vec<(&'static str, f64)> {
 const ROUNDS: usize = 6;
 
 fn main() {
-    // A child: one build, one line per piece of work.
-    if std::env::var("MECBENCH_LANES_CHILD").is_ok() {
+    // A child: one build (`narrow` or `wide`, its marker's value), one line per piece of work.
+    if let Ok(build) = std::env::var("MECBENCH_LANES_CHILD") {
+        let run = Kernels::for_run(false);
+        let kernels = if build == "narrow" { run.narrow() } else { run };
+        mecbench_kernels::select(kernels).expect("nothing ran before the selection");
         for (label, us) in measure() {
             println!("{label}\t{us}");
         }
@@ -111,12 +116,11 @@ fn main() {
     }
     // The parent alternates children of the two builds, so that both see the same spells of a
     // shared host's speed, and keeps each figure's best.
-    let run = |lanes: &str| -> Vec<(String, f64)> {
+    let run = |build: &str| -> Vec<(String, f64)> {
         let out = std::env::current_exe()
             .and_then(|exe| {
                 std::process::Command::new(exe)
-                    .env("MECBENCH_LANES_CHILD", "1")
-                    .env("MECBENCH_EXACT_LANES", lanes)
+                    .env("MECBENCH_LANES_CHILD", build)
                     .output()
             })
             .expect("the child bench runs");
@@ -130,8 +134,8 @@ fn main() {
     };
     let mut best: Vec<(String, f64, f64)> = Vec::new();
     for _ in 0..ROUNDS {
-        for (i, lanes) in ["1", "0"].into_iter().enumerate() {
-            for (j, (label, us)) in run(lanes).into_iter().enumerate() {
+        for (i, build) in ["narrow", "wide"].into_iter().enumerate() {
+            for (j, (label, us)) in run(build).into_iter().enumerate() {
                 if best.len() <= j {
                     best.push((label, f64::INFINITY, f64::INFINITY));
                 }

@@ -11,16 +11,9 @@ use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
-/// Hidden activation of an MLP.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Activation {
-    /// tanh (PPO/TDL default).
-    #[default]
-    Tanh,
-    /// ReLU (SAC/TD3 default).
-    Relu,
-}
+/// Hidden activation of an MLP (defined in `mecbench-kernels`, whose [`crate::cpu::CpuNet`]
+/// uses it too).
+pub use mecbench_kernels::Activation;
 
 /// A multilayer perceptron `in -> hidden... -> out`, linear output.
 #[derive(Debug)]
@@ -144,11 +137,11 @@ pub fn activate(x: &Tensor, act: Activation) -> Tensor {
 
 /// ReLU, max(x, 0): libtorch's `relu` where its kernels are vectorised, and [`relu_by_mask`]
 /// (the same values and gradients, other kernels) where libtorch runs its portable, scalar ones
-/// ([`portable_kernels`]: the reproducible mode, `ATEN_CPU_CAPABILITY=default`, or an x86-64
-/// CPU without AVX2 and FMA). Measured (docs/design.md, "Arithmetic limit"): with the portable
-/// kernels libtorch's relu costs 0.9 ns a value forward and 2 to 7 ns backward, against 0.3 ns
-/// each way by the mask; with AVX2 it costs 0.1 ns each way, and the mask's copies in and out
-/// of Rust made a lockstep SAC population 1.28x slower than libtorch's relu.
+/// ([`portable_kernels`]: the reproducible mode, or an x86-64 CPU without AVX2 and FMA).
+/// Measured (docs/design.md, "Arithmetic limit"): with the portable kernels libtorch's relu
+/// costs 0.9 ns a value forward and 2 to 7 ns backward, against 0.3 ns each way by the mask;
+/// with AVX2 it costs 0.1 ns each way, and the mask's copies in and out of Rust made a lockstep
+/// SAC population 1.28x slower than libtorch's relu.
 pub fn relu(x: &Tensor) -> Tensor {
     if portable_kernels() {
         relu_by_mask(x)
@@ -157,26 +150,15 @@ pub fn relu(x: &Tensor) -> Tensor {
     }
 }
 
-/// Whether libtorch's CPU kernels in this process are its portable, scalar builds: on x86-64
-/// when `ATEN_CPU_CAPABILITY` is `default` or the CPU lacks AVX2 or FMA (libtorch's rule; it
-/// reads the variable once, as this does). Other architectures' default builds are vectorised.
+/// Whether this process runs the exact kernels ([`mecbench_kernels::selected`]`().exact`): the
+/// reproducible mode, which selects them explicitly ([`mecbench_kernels::select`] with
+/// [`mecbench_kernels::Kernels::for_run`]`(true)`, and pins libtorch to its portable, scalar
+/// kernels with `ATEN_CPU_CAPABILITY=default`), or an x86-64 CPU without AVX2 or FMA, where
+/// libtorch too runs its portable kernels (libtorch's rule). Reads no environment variable: a
+/// process that selected nothing gets [`mecbench_kernels::Kernels::for_run`]`(false)`, fixed by
+/// the first call.
 pub fn portable_kernels() -> bool {
-    static PORTABLE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *PORTABLE.get_or_init(|| {
-        #[cfg(target_arch = "x86_64")]
-        {
-            let asked = std::env::var("ATEN_CPU_CAPABILITY")
-                .map(|v| v.trim() == "default")
-                .unwrap_or(false);
-            asked
-                || !(std::arch::is_x86_feature_detected!("avx2")
-                    && std::arch::is_x86_feature_detected!("fma"))
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
-        }
-    })
+    mecbench_kernels::selected().exact
 }
 
 /// ReLU with the values and gradients of libtorch's `relu` but not its kernels on the CPU:

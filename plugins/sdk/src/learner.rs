@@ -45,16 +45,9 @@ use crate::{PluginError, SimRng};
 use std::fmt::Debug;
 use std::path::Path;
 
-/// The direct control of one slot: a move and at most one GD to serve.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DirectControl {
-    /// Heading (rad).
-    pub heading_rad: f64,
-    /// Distance (m), clipped by the simulator to [0, v_max tau].
-    pub distance_m: f64,
-    /// The GD that uploads this slot, if any; ignored unless it is eligible.
-    pub serve: Option<usize>,
-}
+/// What a heuristic policy returns each slot; defined beside [`UavMecEnv::step_direct`], which
+/// flies it, and re-exported here with the rest of the learner contract.
+pub use crate::env::DirectControl;
 
 /// What a learner builds.
 pub enum LearnerInstance {
@@ -77,6 +70,58 @@ impl Debug for LearnerInstance {
                 write!(f, "LearnerInstance::HeuristicFront({} policies)", v.len())
             }
             LearnerInstance::Agent(_) => f.write_str("LearnerInstance::Agent"),
+        }
+    }
+}
+
+/// Which implementation of a learning learner's arithmetic trains its agents: a learner
+/// field, `backend: auto | cpu | torch` (written out only when not `auto`, so that the cells
+/// of a suite without it keep their hashes; the record's `learner` holds it).
+///
+/// - `cpu`: the project's own kernels in plain Rust (`mecbench-kernels`: the fused paths,
+///   with hand-derived gradients), on the CPU only;
+/// - `torch`: libtorch (tch), with its autograd, on the CPU or CUDA;
+/// - `auto` (the default): `cpu` where the device is the CPU, `torch` on CUDA (the fastest on
+///   each, measured: docs/design.md, "Backends: the arithmetic is configuration").
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Backend {
+    /// `cpu` on the CPU, `torch` on CUDA.
+    #[default]
+    Auto,
+    /// The project's own CPU kernels (no libtorch in the arithmetic).
+    Cpu,
+    /// libtorch, on the suite's device.
+    Torch,
+}
+
+impl Backend {
+    /// Whether it is `auto` (for `skip_serializing_if`).
+    pub fn is_auto(&self) -> bool {
+        *self == Backend::Auto
+    }
+
+    /// The backend that runs on a device (`cuda`: the suite's `device: cuda`): `auto` resolved;
+    /// an error, saying why, for `cpu` on CUDA.
+    pub fn resolve(self, cuda: bool) -> Result<Backend, String> {
+        match (self, cuda) {
+            (Backend::Auto, false) | (Backend::Cpu, false) => Ok(Backend::Cpu),
+            (Backend::Auto, true) | (Backend::Torch, _) => Ok(Backend::Torch),
+            (Backend::Cpu, true) => Err(
+                "`cpu` runs on the CPU only, and the suite has `device: cuda`: use `auto` or `torch`"
+                    .to_string(),
+            ),
+        }
+    }
+
+    /// Its name in a suite.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Auto => "auto",
+            Backend::Cpu => "cpu",
+            Backend::Torch => "torch",
         }
     }
 }

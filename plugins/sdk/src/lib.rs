@@ -26,11 +26,11 @@ mod testsched;
 pub mod trajectory;
 pub mod validate;
 
-pub use env::{EnvConfig, UavMecEnv};
+pub use env::{DirectControl, EnvConfig, UavMecEnv};
 pub use error::PluginError;
 pub use geometry::Position;
 pub use learner::{
-    Agent, BuildContext, DirectControl, HeuristicPolicy, Learner, LearnerInstance, LearnerWorkload,
+    Agent, Backend, BuildContext, HeuristicPolicy, Learner, LearnerInstance, LearnerWorkload,
     TrainReport,
 };
 pub use mo::{EnvFactory, MoEnv, VecEnv};

@@ -3,8 +3,7 @@
 //! arrivals, the constants), not by the methods that happen to run beside each other.
 
 use super::physics::Physics;
-use super::{EnvConfig, EnvKind, UavMecEnv};
-use crate::learner::DirectControl;
+use super::{DirectControl, EnvConfig, EnvKind, UavMecEnv};
 use crate::scheduler::Scheduler;
 use std::sync::Arc;
 

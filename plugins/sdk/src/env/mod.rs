@@ -14,7 +14,7 @@ pub use config::{
 pub use config::{MAX_ALTITUDE_M, MAX_AREA_SIDE_M, MAX_GDS, MAX_SLOTS, MAX_SLOT_S, MAX_SPEED_MPS};
 pub use feasible::{feasible_box, max_episode_energy_j};
 pub use gd_action::{GdPick, GdRank};
-pub use sim::{EpisodeStats, SlotOutcome, StepError, UavMecEnv};
+pub use sim::{DirectControl, EpisodeStats, SlotOutcome, StepError, UavMecEnv};
 
 /// Asks the CPU to bring the cache lines of `count` values from `p` into its caches: a hint,
 /// with no effect on any value (a no-op off x86-64).

@@ -5,7 +5,6 @@ use super::gd_action;
 use super::physics::Physics;
 use super::{ActionMode, AlphaMode, BitsFeature, BoundaryMode, EnvConfig, GdRank, MinSpeed};
 use crate::geometry::{self, pos, Position};
-use crate::learner::DirectControl;
 use crate::rng::{stream_rng, SimRng};
 use crate::scheduler::{is_permutation, QueuedTask, Scheduler};
 use crate::trajectory::MapContext;
@@ -13,6 +12,17 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 use thiserror::Error;
+
+/// The direct control of one slot: a move and at most one GD to serve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DirectControl {
+    /// Heading (rad).
+    pub heading_rad: f64,
+    /// Distance (m), clipped by the simulator to [0, v_max tau].
+    pub distance_m: f64,
+    /// The GD that uploads this slot, if any; ignored unless it is eligible.
+    pub serve: Option<usize>,
+}
 
 /// Why a step could not be taken.
 #[derive(Debug, Error, Clone, PartialEq)]

@@ -1,5 +1,6 @@
 //! A matrix product whose every bit is fixed by its definition, on any x86-64 CPU: the fused
-//! path's products in the reproducible mode (see [`crate::cpu::gemm`]).
+//! path's products where the exact kernels are selected ([`Kernels::exact`](crate::Kernels::exact):
+//! the reproducible mode; see [`crate::cpu::gemm`]).
 //!
 //! Each output is `s = sum_k a_ik b_kj`, taken from `s = 0.0` in the order k = 0, 1, ..., K - 1
 //! by one fused multiply-add per term, `s = fma(a_ik, b_kj, s)` (IEEE 754's `fusedMultiplyAdd`:
@@ -8,8 +9,8 @@
 //! vector lanes run across output columns, which are independent, so no sum is reordered, and
 //! the FMA3 + AVX build (6 x 16 sums in registers, picked at run time) gives the bits of the
 //! triple loop ([`gemm_reference`], tested bit for bit), as does the portable build, where
-//! `f32::mul_add` is libm's correctly rounded `fmaf` (slow: a CPU without FMA3, or
-//! `MECBENCH_EXACT_LANES=1`). The bits assume what every x86-64 process runs with unless it
+//! `f32::mul_add` is libm's correctly rounded `fmaf` (slow: a CPU without FMA3, or the narrow
+//! lanes selected, [`Kernels::narrow`](crate::Kernels::narrow)). The bits assume what every x86-64 process runs with unless it
 //! asks otherwise: rounding to nearest, denormals kept.
 //!
 //! Why: `matrixmultiply` (the native fused path) picks its kernel and its blocking by the CPU
@@ -56,7 +57,10 @@ pub fn gemm(
         let mut p = p.borrow_mut();
         #[cfg(target_arch = "x86_64")]
         {
-            if wide_lanes() {
+            // The FMA3 + AVX build where the wide lanes are selected and the CPU has both
+            // (`Kernels::wide_lanes`); the elementwise loops of `cpu` take
+            // their AVX build by the same test.
+            if crate::wide_lanes() {
                 pack::<16>(k, n, b, bt, &mut p);
                 // SAFETY: the CPU has AVX and FMA3 (checked by `wide_lanes`); the function's
                 // own code is safe.
@@ -67,23 +71,6 @@ pub fn gemm(
         pack::<8>(k, n, b, bt, &mut p);
         panels::<8>(m, k, n, a, at, &p, beta, c);
     });
-}
-
-/// Whether [`gemm`] takes its FMA3 + AVX build: the CPU has both, unless
-/// `MECBENCH_EXACT_LANES=1` asks for the portable build (read once; for showing that both give
-/// the same bits, as `tests/reproducible.rs` does for whole runs). The elementwise loops of
-/// [`crate::cpu`] take their AVX build by the same test.
-#[cfg(target_arch = "x86_64")]
-pub(crate) fn wide_lanes() -> bool {
-    static WIDE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *WIDE.get_or_init(|| {
-        let narrow = std::env::var("MECBENCH_EXACT_LANES")
-            .map(|v| v.trim() == "1")
-            .unwrap_or(false);
-        !narrow
-            && std::arch::is_x86_feature_detected!("avx")
-            && std::arch::is_x86_feature_detected!("fma")
-    })
 }
 
 /// The definition of [`gemm`], one output at a time: what every build of the kernel equals

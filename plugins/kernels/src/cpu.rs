@@ -1,7 +1,6 @@
-//! A member of a stacked MLP (see [`crate::nn::StackedMlp`]), forward and backward, and Adam, in
-//! plain Rust on the CPU: the fused path of the on-policy learners' update where libtorch's
-//! kernels are its vectorised ones (not [`crate::nn::portable_kernels`]) and the device is the
-//! CPU.
+//! A member of a stacked MLP (`mecbench_nn::nn::StackedMlp`'s layout, [`LayerAt`]), forward and
+//! backward, and Adam, in plain Rust on the CPU: the fused path of the learners' updates on the
+//! CPU, and what a plugin's learner trains with when it has no libtorch.
 //!
 //! Why: a 64-64 network's minibatch of 64 rows is about 2.6 MFLOP a layer, and libtorch spends
 //! more time dispatching, recording autograd and running one small elementwise kernel after
@@ -11,28 +10,30 @@
 //! `sgemm` on these shapes, measured), the narrow output layer to dot products of 8 lanes, and
 //! `tanh` to a rational interpolant that vectorises.
 //!
-//! The arithmetic is not libtorch's: results agree with it to float tolerance (tested), and,
-//! like libtorch's vectorised kernels, depend on the CPU's instruction set through
-//! `matrixmultiply`. In the reproducible mode (`ATEN_CPU_CAPABILITY=default`,
-//! `MKL_CBWR=COMPATIBLE`) the products go to [`crate::exact`] instead, and nothing else here
-//! depends on the CPU: the 8-lane dot products and the tanh fix their order of operations in
-//! code, and Rust never fuses a multiply and an add.
+//! The arithmetic is not libtorch's: results agree with it to float tolerance (tested in
+//! `mecbench-nn`), and, like libtorch's vectorised kernels, depend on the CPU's instruction set
+//! through `matrixmultiply`. Where the process's kernels are the exact ones
+//! ([`Kernels::exact`](crate::Kernels::exact), selected by the reproducible mode) the products go
+//! to [`crate::exact`] instead, and nothing else here depends on the CPU: the 8-lane dot
+//! products and the tanh fix their order of operations in code, and Rust never fuses a multiply
+//! and an add.
 //!
 //! The elementwise loops (the tanh, the dot products, the narrow layers, the bias and
-//! activation gradients, Adam) have two builds, picked at run time: one for AVX where the CPU
-//! has AVX and FMA3, 8 lanes an instruction, and the baseline SSE build, 4 (and the one taken
-//! with `MECBENCH_EXACT_LANES=1`). The AVX build enables `avx`, not `fma`, so every value is
-//! the same bits in both (tested); it runs a PPO minibatch step about 1.1x faster
+//! activation gradients, Adam) have two builds: one for AVX, 8 lanes an instruction, taken where
+//! [`Kernels::wide_lanes`](crate::Kernels::wide_lanes) is selected and the CPU has AVX and FMA3,
+//! and the baseline SSE build, 4. The AVX build enables `avx`, not `fma`, so every value is the
+//! same bits in both (tested); it runs a PPO minibatch step about 1.1x faster
 //! (`cargo bench -p mecbench-nn --bench lanes`).
 
-use crate::nn::Activation;
+use crate::Activation;
 use nalgebra::{DMatrixView, DMatrixViewMut, Dyn};
 
 /// Row-major `C[m, n] = A B + beta C` where `A` is `[m, k]` (stored `[k, m]` when `at`) and
 /// `B` is `[k, n]` (stored `[n, k]` when `bt`): nalgebra's column-major `C^T = B^T A^T`, which
 /// calls `matrixmultiply` when every dimension exceeds 5 (a plain loop otherwise). `beta == 0`
-/// never reads `C`. Where libtorch runs its portable kernels ([`crate::nn::portable_kernels`]:
-/// the reproducible mode, or a CPU without AVX2 and FMA) it is [`crate::exact::gemm`] instead,
+/// never reads `C`. Where the process's kernels are the exact ones
+/// ([`Kernels::exact`](crate::Kernels::exact): the reproducible mode, or a CPU without AVX2 and
+/// FMA, by [`Kernels::for_run`](crate::Kernels::for_run)) it is [`crate::exact::gemm`] instead,
 /// whose bits do not depend on the CPU.
 #[allow(clippy::too_many_arguments)]
 pub fn gemm(
@@ -46,7 +47,7 @@ pub fn gemm(
     beta: f32,
     c: &mut [f32],
 ) {
-    if crate::nn::portable_kernels() {
+    if crate::selected().exact {
         return crate::exact::gemm(m, k, n, a, at, b, bt, beta, c);
     }
     if m == 0 || n == 0 {
@@ -87,9 +88,9 @@ pub fn gemm(
 }
 
 /// Defines `fn $name(args) = $body;`: a function that calls `$body` (an `#[inline(always)]`
-/// function) compiled for AVX where the CPU has AVX and FMA3 (the test of
-/// [`crate::exact::gemm`]'s FMA build, so `MECBENCH_EXACT_LANES=1` turns it off too), and as
-/// it is otherwise. What changes is only how many lanes a vector instruction holds: the copy
+/// function) compiled for AVX where [`Kernels::wide_lanes`](crate::Kernels::wide_lanes) is
+/// selected and the CPU has AVX and FMA3 (the test of [`crate::exact::gemm`]'s FMA build), and
+/// as it is otherwise. What changes is only how many lanes a vector instruction holds: the copy
 /// enables `avx`, not `fma`, and Rust never contracts a multiply and an add, so every value is
 /// the same bits either way (tested), and, for example, the 8 running sums of [`dot`] fill one
 /// AVX register instead of two SSE ones.
@@ -105,7 +106,7 @@ macro_rules! lanes {
                 unsafe fn avx($($arg: $ty),*) $(-> $ret)? {
                     $body($($arg),*)
                 }
-                if crate::exact::wide_lanes() {
+                if crate::wide_lanes() {
                     // SAFETY: the CPU has AVX (checked by `wide_lanes`); the body is safe code.
                     return unsafe { avx($($arg),*) };
                 }
@@ -118,8 +119,8 @@ macro_rules! lanes {
 /// The dot product of two slices of one length in 8 lanes: lane `l` sums the products at `l`,
 /// `l + 8`, ... in order; the lanes are summed as `((0 + 4) + (2 + 6)) + ((1 + 5) + (3 + 7))`,
 /// then the products past the last full 8 are added, in order. One AVX register holds the
-/// lanes where the CPU has AVX and FMA3 (and `MECBENCH_EXACT_LANES` is not `1`), two SSE ones
-/// otherwise: the same bits.
+/// lanes where the CPU has AVX and FMA3 and the wide lanes are selected
+/// ([`Kernels::wide_lanes`](crate::Kernels::wide_lanes)), two SSE ones otherwise: the same bits.
 pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     dot8(a, b)
 }
@@ -146,7 +147,7 @@ fn dot8(a: &[f32], b: &[f32]) -> f32 {
 fn lanes8(a: &[f32], b: &[f32]) -> [f32; 8] {
     #[cfg(target_arch = "x86_64")]
     {
-        if crate::exact::wide_lanes() {
+        if crate::wide_lanes() {
             // SAFETY: the CPU has AVX (checked by `wide_lanes`).
             unsafe { lanes8_avx(a, b) }
         } else {
@@ -596,7 +597,7 @@ fn adam_in(st: &mut AdamState, k: [f32; 5]) {
 }
 
 /// Adam's state as plain values: parameters, gradients and both moments, one flat order (that
-/// of [`crate::optim::FlatAdam`]), and the steps taken.
+/// of `mecbench_nn::optim::FlatAdam`), and the steps taken.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct AdamState {
     /// Parameters.
@@ -618,7 +619,7 @@ impl AdamState {
     }
 
     /// Scales the gradients so that their joint norm is at most `max` (PyTorch's
-    /// `clip_grad_norm_`, as [`crate::optim::FlatAdam::clip_grad_norm`]).
+    /// `clip_grad_norm_`, as `mecbench_nn::optim::FlatAdam::clip_grad_norm`).
     pub fn clip_grad_norm(&mut self, max: f64) {
         let sq = sum_sq(&self.grads);
         let coef = max / (sq.sqrt() + 1e-6);
@@ -629,7 +630,7 @@ impl AdamState {
     }
 
     /// One Adam step of size `lr` (betas, eps as given), with libtorch's bias corrections, as
-    /// [`crate::optim::FlatAdam::step`].
+    /// `mecbench_nn::optim::FlatAdam::step`.
     pub fn step(&mut self, lr: f64, beta1: f64, beta2: f64, eps: f64) {
         self.steps += 1;
         let t = self.steps as i32;
@@ -696,116 +697,32 @@ mod tests {
         }
     }
 
-    /// A stacked network of 2 members, 7 -> 16 -> 12 -> 3, seeded, its flat Adam and the
-    /// layout of its layers in Adam's buffer (name order: l0.bias, l0.weight, l1..., l2...).
-    fn stacked(
-        act: Activation,
-    ) -> (
-        tch::nn::VarStore,
-        crate::nn::StackedMlp,
-        crate::optim::FlatAdam,
-        Vec<LayerAt>,
-    ) {
-        use rand::SeedableRng;
-        let vs = tch::nn::VarStore::new(tch::Device::Cpu);
-        let net = crate::nn::StackedMlp::new(&(vs.root() / "ac"), 2, 7, &[16, 12], 3, act);
-        let mut rng = mecbench_sdk::SimRng::seed_from_u64(11);
-        crate::nn::seeded_init(&vs, &mut rng, &[], 1.0);
-        // Non-zero biases, so that their gradients and the ReLU's kinks are exercised.
-        tch::no_grad(|| {
-            for (name, t) in vs.variables() {
-                if name.ends_with("bias") {
-                    t.shallow_clone().copy_(
-                        &(crate::nn::normal_tensor(&mut rng, 1, t.numel(), tch::Device::Cpu)
-                            .view(t.size().as_slice())
-                            * 0.3),
-                    );
-                }
-            }
-        });
-        let opt = crate::optim::FlatAdam::new(&vs, crate::optim::AdamConfig::new(1e-2)).unwrap();
+    /// The layout of a stacked network of 2 members, 7 -> 16 -> 12 -> 3, in one flat buffer
+    /// (`mecbench_nn`'s name order: l0.bias, l0.weight, l1..., l2...), and Adam's state over
+    /// it: seeded weights uniform in +-1/sqrt(in) and biases in +-0.3 (non-zero, so that their
+    /// gradients and the ReLU's kinks are exercised), zero gradients and moments.
+    fn stacked() -> (AdamState, Vec<LayerAt>) {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
         let mut layers = Vec::new();
-        let mut off = 0;
+        let mut params = Vec::new();
         for (inp, out) in [(7, 16), (16, 12), (12, 3)] {
-            let b = off;
-            off += 2 * out;
-            layers.push(LayerAt {
-                w: off,
-                b,
-                inp,
-                out,
-            });
-            off += 2 * inp * out;
+            let b = params.len();
+            params.extend((0..2 * out).map(|_| rng.random_range(-0.3f32..0.3)));
+            let w = params.len();
+            let bound = 1.0 / (inp as f32).sqrt();
+            params.extend((0..2 * inp * out).map(|_| rng.random_range(-bound..bound)));
+            layers.push(LayerAt { w, b, inp, out });
         }
-        (vs, net, opt, layers)
-    }
-
-    #[test]
-    fn forward_backward_and_adam_agree_with_libtorch() {
-        use tch::{Kind, Tensor};
-        for act in [Activation::Tanh, Activation::Relu] {
-            let (_vs, net, mut opt, layers) = stacked(act);
-            let rows = 10;
-            let x: Vec<f32> = (0..rows * 7)
-                .map(|i| (i as f32 * 0.73).sin() * 2.0)
-                .collect();
-            // Loss: sum over both members' outputs of c * y, c fixed, so dL/dy = c.
-            let c: Vec<f32> = (0..2 * rows * 3).map(|i| (i as f32 * 0.29).cos()).collect();
-            let xt = crate::nn::matrix(&x, rows, 7, tch::Device::Cpu);
-            let ct = Tensor::from_slice(&c).view([2, rows as i64, 3]);
-            let y = net.forward(&xt);
-            opt.zero_grad();
-            (&y * &ct).sum(Kind::Float).backward();
-            let want_y = crate::nn::to_vec(&y.detach());
-            let want_g = crate::nn::to_vec(opt.grads());
-            let mut state = opt.export_state();
-            let mut cpu = CpuNet::new(layers.clone(), act);
-            for member in 0..2 {
-                let out = cpu.forward(&state.params, member, &x, rows).to_vec();
-                for (a, b) in out.iter().zip(&want_y[member * rows * 3..]) {
-                    assert!((a - b).abs() < 1e-5, "{act:?} forward {a} against {b}");
-                }
-                let params = state.params.clone();
-                cpu.backward(
-                    &params,
-                    member,
-                    &x,
-                    rows,
-                    &c[member * rows * 3..(member + 1) * rows * 3],
-                    &mut state.grads,
-                );
-            }
-            for (a, b) in state.grads.iter().zip(&want_g) {
-                assert!(
-                    (a - b).abs() < 1e-4 * (1.0 + b.abs()),
-                    "{act:?} gradient {a} against {b}"
-                );
-            }
-            // Three clipped Adam steps each way.
-            let grads = state.grads.clone();
-            for _ in 0..3 {
-                opt.clip_grad_norm(0.5);
-                opt.step();
-                state.grads.copy_from_slice(&grads);
-                state.clip_grad_norm(0.5);
-                state.step(1e-2, 0.9, 0.999, 1e-8);
-                opt.grads()
-                    .shallow_clone()
-                    .copy_(&Tensor::from_slice(&grads));
-            }
-            let want_p = crate::nn::to_vec(opt.params());
-            for (a, b) in state.params.iter().zip(&want_p) {
-                assert!(
-                    (a - b).abs() < 1e-6 * (1.0 + b.abs()),
-                    "{act:?} Adam {a} against {b}"
-                );
-            }
-            assert_eq!(state.steps, 3);
-            let mut back = opt.export_state();
-            back.params[0] += 1.0;
-            opt.import_state(&back).unwrap();
-            assert_eq!(opt.export_state().params, back.params);
-        }
+        let n = params.len();
+        let state = AdamState {
+            params,
+            grads: vec![0.0; n],
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+            steps: 0,
+        };
+        (state, layers)
     }
 
     /// The AVX copies of the elementwise loops ([`lanes`]) and the intrinsic builds of
@@ -894,8 +811,7 @@ mod tests {
         // A forward and backward pass of member 1 (output 3 wide: the dot products) of both
         // activations, and three Adam steps of its gradient.
         for act in [Activation::Tanh, Activation::Relu] {
-            let (_vs, _net, opt, layers) = stacked(act);
-            let state = opt.export_state();
+            let (state, layers) = stacked();
             let rows = 10;
             let x: Vec<f32> = (0..rows * 7)
                 .map(|i| (i as f32 * 0.73).sin() * 2.0)
