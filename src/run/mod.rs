@@ -152,12 +152,12 @@ impl RunOptions {
         self.reproducible || suite.reproducible
     }
 
-    /// The project's CPU kernels a run of `suite` takes: the exact products in the
-    /// reproducible mode (asked for, or in force in this process: libtorch then runs its
-    /// portable kernels), the SSE lanes with `sse_lanes`. Chosen here, from the run's
-    /// configuration; no kernel reads the environment.
-    pub fn kernels_for(&self, suite: &Suite) -> mecbench_kernels::Kernels {
-        let mode = self.reproducible_for(suite) || crate::results::arith::reproducible_in_force();
+    /// The project's CPU kernels a run takes: the exact products where the reproducible mode
+    /// is in force in this process (libtorch then runs its portable kernels; a run that asks
+    /// for the mode without it is refused before this), the SSE lanes with `sse_lanes`.
+    /// Chosen here, from the run's configuration; no kernel reads the environment.
+    pub fn kernels(&self) -> mecbench_kernels::Kernels {
+        let mode = crate::results::arith::reproducible_in_force();
         let k = mecbench_kernels::Kernels::for_run(mode);
         if self.sse_lanes {
             k.narrow()
@@ -215,7 +215,7 @@ pub fn run_writing(
     if opts.reproducible_for(suite) && !crate::results::arith::reproducible_in_force() {
         return Err(RunError::NotReproducible);
     }
-    mecbench_kernels::select(opts.kernels_for(suite))?;
+    mecbench_kernels::select(opts.kernels())?;
     let dir = out_dir(suite, opts)?;
     let rd = ResultsDir::new(&dir);
     // Every check of the directory, and every write before the first cell, fails as bad input

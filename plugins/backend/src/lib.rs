@@ -144,7 +144,7 @@ pub trait OffPolicyNets {
     fn critic_forward(&mut self, obs: &[&[f32]], act: &[&[f32]], rows: usize) -> [Blocks; 2];
     /// One Adam step of every agent's critics: `dq[k]` (d loss / d twin k's outputs) back
     /// through the last [`OffPolicyNets::critic_forward`] (on the same inputs).
-    fn critic_step(&mut self, obs: &[&[f32]], act: &[&[f32]], rows: usize, dq: &[Blocks; 2]);
+    fn critic_step(&mut self, rows: usize, dq: &[Blocks; 2]);
     /// The critics, frozen (no parameter gradients), on `(obs, act)`: the first `twins` (1 or
     /// 2) of the pair, kept for the next [`OffPolicyNets::action_grad`].
     fn critic_frozen(

@@ -145,14 +145,7 @@ impl CpuActorCritic {
             params.len(),
             layout.len
         );
-        let n = params.len();
-        let st = AdamState {
-            params,
-            grads: vec![0.0; n],
-            m: vec![0.0; n],
-            v: vec![0.0; n],
-            steps: 0,
-        };
+        let st = AdamState::fresh(params);
         CpuActorCritic::new(
             layout.layers,
             act,
@@ -224,15 +217,14 @@ impl ActorCritics for CpuActorCritic {
         self.st.zero_grad();
         let [dy_actor, dy_critic] = &mut self.dy;
         Self::pad(&grads.dmean[0], rows, ad, out, dy_actor);
-        let params = std::mem::take(&mut self.st.params);
+        let st = &mut self.st;
         self.actor
-            .backward(&params, 0, x[0], rows, dy_actor, &mut self.st.grads);
+            .backward(&st.params, 0, x[0], rows, dy_actor, &mut st.grads);
         if let Some(dv) = grads.dvalue {
             Self::pad(&dv[0], rows, m, out, dy_critic);
             self.critic
-                .backward(&params, 1, x[0], rows, dy_critic, &mut self.st.grads);
+                .backward(&st.params, 1, x[0], rows, dy_critic, &mut st.grads);
         }
-        self.st.params = params;
         if let (Some(at), Some(dls)) = (self.log_std_at, grads.dlog_std) {
             self.st.grads[at..at + ad].copy_from_slice(&dls[0]);
         }

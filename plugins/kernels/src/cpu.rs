@@ -613,6 +613,18 @@ pub struct AdamState {
 }
 
 impl AdamState {
+    /// Adam's state over `params`: zero gradients and moments, no step taken.
+    pub fn fresh(params: Vec<f32>) -> AdamState {
+        let n = params.len();
+        AdamState {
+            params,
+            grads: vec![0.0; n],
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+            steps: 0,
+        }
+    }
+
     /// Sets every gradient to zero.
     pub fn zero_grad(&mut self) {
         self.grads.iter_mut().for_each(|g| *g = 0.0);
@@ -714,15 +726,7 @@ mod tests {
             params.extend((0..2 * inp * out).map(|_| rng.random_range(-bound..bound)));
             layers.push(LayerAt { w, b, inp, out });
         }
-        let n = params.len();
-        let state = AdamState {
-            params,
-            grads: vec![0.0; n],
-            m: vec![0.0; n],
-            v: vec![0.0; n],
-            steps: 0,
-        };
-        (state, layers)
+        (AdamState::fresh(params), layers)
     }
 
     /// The AVX copies of the elementwise loops ([`lanes`]) and the intrinsic builds of

@@ -157,7 +157,10 @@ fn avx_fma() -> bool {
 #[cfg(target_arch = "x86_64")]
 #[inline]
 pub(crate) fn wide_lanes() -> bool {
-    selected().wide_lanes && avx_fma()
+    // Fixed with the selection (the first call fixes both), so the kernels' per-call test is
+    // one load.
+    static WIDE: OnceLock<bool> = OnceLock::new();
+    *WIDE.get_or_init(|| selected().wide_lanes && avx_fma())
 }
 
 #[cfg(test)]

@@ -169,7 +169,7 @@ impl OffPolicyNets for CpuOffPolicy {
         ]
     }
 
-    fn critic_step(&mut self, _obs: &[&[f32]], _act: &[&[f32]], rows: usize, dq: &[Blocks; 2]) {
+    fn critic_step(&mut self, rows: usize, dq: &[Blocks; 2]) {
         let st = &mut self.critic.st;
         st.zero_grad();
         for (k, net) in self.nets.iter_mut().enumerate() {
@@ -264,13 +264,7 @@ mod tests {
         };
         let trained = |layers, params: Vec<f32>| Trained {
             layers,
-            st: AdamState {
-                grads: vec![0.0; params.len()],
-                m: vec![0.0; params.len()],
-                v: vec![0.0; params.len()],
-                params,
-                steps: 0,
-            },
+            st: AdamState::fresh(params),
             adam,
         };
         let actor = trained(

@@ -176,16 +176,21 @@ pub(crate) fn critic_layout(vs: &VarStore) -> Result<Layout, PluginError> {
 
 /// The trained network of `vs` (layout `layout`) and its optimiser, for the CPU backend.
 fn trained(layout: &Layout, opt: &FlatAdam) -> Trained {
-    let c = opt.config();
     Trained {
         layers: layout.layers.clone(),
         st: layout.adam(opt),
-        adam: Adam {
-            lr: c.lr,
-            beta1: c.beta1,
-            beta2: c.beta2,
-            eps: c.eps,
-        },
+        adam: adam_of(opt),
+    }
+}
+
+/// The CPU backend's Adam settings of `opt`.
+fn adam_of(opt: &FlatAdam) -> Adam {
+    let c = opt.config();
+    Adam {
+        lr: c.lr,
+        beta1: c.beta1,
+        beta2: c.beta2,
+        eps: c.eps,
     }
 }
 
@@ -232,16 +237,10 @@ pub(crate) fn take(
             if st.params.len() != 1 {
                 return Err(err("sac", "log_alpha is not one value"));
             }
-            let c = a.config();
             Some(Trained {
                 layers: Vec::new(),
                 st,
-                adam: Adam {
-                    lr: c.lr,
-                    beta1: c.beta1,
-                    beta2: c.beta2,
-                    eps: c.eps,
-                },
+                adam: adam_of(a),
             })
         }
         None => None,

@@ -464,7 +464,7 @@ impl OffPolicyNets for TorchOff {
         out
     }
 
-    fn critic_step(&mut self, _obs: &[&[f32]], _act: &[&[f32]], rows: usize, dq: &[Blocks; 2]) {
+    fn critic_step(&mut self, rows: usize, dq: &[Blocks; 2]) {
         if let Some((q1, q2)) = self.last_critic.take() {
             let m = self.dims.m;
             let loss = surrogate(&q1, &self.blocks(&dq[0], rows, m))

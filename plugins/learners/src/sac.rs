@@ -551,7 +551,7 @@ fn update<N: OffPolicyNets>(
         let [d0, d1] = std::mem::take(&mut d);
         (dq[0][i], dq[1][i]) = (d0, d1);
     }
-    nets.critic_step(&obs, &act, rows, &dq);
+    nets.critic_step(rows, &dq);
 
     // Actor (eq. 9): maximise min(w . Q1, w . Q2) - alpha log pi through the updated, frozen
     // critics.

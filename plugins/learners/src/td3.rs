@@ -502,7 +502,7 @@ fn update<N: OffPolicyNets>(
         let [d0, d1] = std::mem::take(&mut d);
         (dq[0][i], dq[1][i]) = (d0, d1);
     }
-    nets.critic_step(&obs, &act, rows, &dq);
+    nets.critic_step(rows, &dq);
 
     if cores[0].updates % cfg.policy_delay as u64 != 0 {
         return (c_loss, None);

@@ -44,13 +44,7 @@ fn layers() -> (Vec<LayerAt>, usize) {
 fn measure() -> Vec<(&'static str, f64)> {
     let (layers, n) = layers();
     let rows = 64;
-    let mut st = AdamState {
-        params: (0..n).map(|i| (i as f32 * 0.37).sin() * 0.2).collect(),
-        grads: vec![0.0; n],
-        m: vec![0.0; n],
-        v: vec![0.0; n],
-        steps: 0,
-    };
+    let mut st = AdamState::fresh((0..n).map(|i| (i as f32 * 0.37).sin() * 0.2).collect());
     let x: Vec<f32> = (0..rows * 25).map(|i| (i as f32 * 0.73).sin()).collect();
     let dy: Vec<f32> = (0..rows * 3).map(|i| (i as f32 * 0.29).cos()).collect();
     let mut nets = [
