@@ -39,6 +39,7 @@ fn list_without_a_kind_is_a_summary_schedulers_first() {
         "random-walk",
         "spiral",
         "tour",
+        "constant",
         "greedy",
         "ppo",
         "sac",
@@ -48,7 +49,7 @@ fn list_without_a_kind_is_a_summary_schedulers_first() {
         at(&format!("\n  {tag:<14} "));
     }
     // One line per plugin, the three headings, the blank line after each and the hint.
-    assert_eq!(s.lines().count(), 14 + 3 + 3 + 1, "{s}");
+    assert_eq!(s.lines().count(), 15 + 3 + 3 + 1, "{s}");
 }
 
 /// `bench list | head -1`: the reader closes the pipe before bench writes. bench must end
@@ -110,10 +111,10 @@ fn list_filters_by_kind_and_tag_and_prints_defaults_as_yaml() {
     let s = text(&bench(&["list", "learner"]).stdout);
     assert!(s.contains("\n  hidden: [64, 64] "), "{s}");
     assert!(
-        s.starts_with("# learners (5): paste one under a method's `learner:`\n"),
+        s.starts_with("# learners (6): paste one under a method's `learner:`\n"),
         "{s}"
     );
-    assert_eq!(s.matches("\nlearner:\n  kind: ").count(), 5, "{s}");
+    assert_eq!(s.matches("\nlearner:\n  kind: ").count(), 6, "{s}");
     // The plural and the singular are the same.
     assert_eq!(
         bench(&["list", "trajectory"]).stdout,
@@ -205,12 +206,12 @@ fn every_printed_default_pastes_into_a_suite_and_reads_back_as_the_default() {
             expected.push((kind, p));
         }
     }
-    assert_eq!(expected.len(), 14);
+    assert_eq!(expected.len(), 15);
     let (_tmp, suite) = suite_in_tempdir(&yaml);
     let o = bench(&["validate", suite.to_str().expect("utf8")]);
     assert!(o.status.success(), "{}\n{yaml}", text(&o.stderr));
     assert!(
-        text(&o.stdout).contains("14 methods x 1 seeds = 14 cells"),
+        text(&o.stdout).contains("15 methods x 1 seeds = 15 cells"),
         "{}",
         text(&o.stdout)
     );

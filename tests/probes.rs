@@ -119,7 +119,13 @@ fn names_special_to_a_format_are_escaped_in_every_format() {
         std::fs::read_to_string(out.join("report.md")).expect("md"),
         text(&o.stdout),
     ] {
-        let rows: Vec<&str> = md.lines().filter(|l| l.starts_with('|')).collect();
+        // The summary table: the first block of lines that start with `|` (the per-seed
+        // table follows it in report.md after a heading).
+        let rows: Vec<&str> = md
+            .lines()
+            .skip_while(|l| !l.starts_with('|'))
+            .take_while(|l| l.starts_with('|'))
+            .collect();
         let seps = |l: &str| {
             let mut n = 0;
             let mut esc = false;

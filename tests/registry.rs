@@ -18,6 +18,7 @@ const EXPECTED: &[(PluginKind, &str)] = &[
     (PluginKind::Trajectory, "random-walk"),
     (PluginKind::Trajectory, "spiral"),
     (PluginKind::Trajectory, "tour"),
+    (PluginKind::Learner, "constant"),
     (PluginKind::Learner, "greedy"),
     (PluginKind::Learner, "ppo"),
     (PluginKind::Learner, "sac"),

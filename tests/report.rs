@@ -159,6 +159,20 @@ fn run_writes_every_figure_and_a_self_contained_page_that_renders() {
     }
     assert!(has_text(&fronts, "f1: total task delay (task·s)"));
     assert!(has_text(&fronts, "f2: total UAV energy (kJ)"));
+    // Small multiples: one panel per seed, each titled with its seed and its own axes.
+    for seed in [1, 2] {
+        assert!(
+            has_text(&fronts, &format!("seed {seed}")),
+            "panel of seed {seed}"
+        );
+    }
+    assert_eq!(
+        fronts
+            .matches(">\nf1: total task delay (task·s)\n</text>")
+            .count(),
+        2,
+        "one x axis per seed's panel"
+    );
     let conv = svg("convergence");
     assert!(has_text(&conv, "EMO-TDL"));
     assert!(
@@ -192,6 +206,52 @@ fn run_writes_every_figure_and_a_self_contained_page_that_renders() {
         assert!(!html.contains(bad), "report.html references {bad}");
     }
     assert!(html.contains("<td>EMO-TDL</td>"), "summary table");
+    let fronts_tag = figure_tag(&html, "fronts").expect("fronts");
+    assert_eq!(
+        attr(fronts_tag, "data-panels")
+            .expect("panels")
+            .split(';')
+            .count(),
+        2,
+        "one fronts panel per seed: {fronts_tag}"
+    );
+
+    // The per-seed table, in report.md and report.html: EMO-TDL's cells as their records have
+    // them (HV fraction to 4 decimals, the non-dominated count).
+    let md = read(&dir.join("report.md"));
+    let title = "HV fraction and cardinality by method and seed";
+    assert!(md.contains(&format!("\n## {title}\n")), "{md}");
+    assert!(
+        html.contains(&format!("<h2>{title}</h2>")),
+        "per-seed table"
+    );
+    let emo: Vec<&CellRecord> = outcome
+        .records
+        .iter()
+        .filter(|r| r.method == "EMO-TDL")
+        .collect();
+    let cell = |seed: u64| {
+        let r = emo.iter().find(|r| r.seed == seed).expect("EMO-TDL record");
+        (
+            format!("{:.4}", r.hv_fraction.expect("HV fraction")),
+            r.cardinality.expect("cardinality").to_string(),
+        )
+    };
+    let ((h1, c1), (h2, c2)) = (cell(1), cell(2));
+    assert!(
+        md.contains(&format!("\n| EMO-TDL | {h1} | {c1} | {h2} | {c2} |\n")),
+        "{md}"
+    );
+    assert!(
+        html.contains(&format!(
+            "<tr><td>EMO-TDL</td><td>{h1}</td><td>{c1}</td><td>{h2}</td><td>{c2}</td></tr>"
+        )),
+        "per-seed row of EMO-TDL"
+    );
+    assert!(
+        md.contains("seed 1 HV fraction | seed 1 cardinality"),
+        "{md}"
+    );
 
     // `bench report DIR` writes the same report again from runs.jsonl.
     let first_html = html.clone();
@@ -258,7 +318,23 @@ fn run_writes_every_figure_and_a_self_contained_page_that_renders() {
         assert!(numbers(attr(tag, "data-labels").expect("labels"))[0] > 10);
         match name {
             // Every EP member and every greedy point is a mark.
-            "fronts" => assert!(marks[0] >= total_front_points(&outcome.records), "{tag}"),
+            // One panel per seed (seeds 1 and 2), each with every point of its seed's fronts.
+            "fronts" => {
+                assert_eq!(marks.len(), 2, "{tag}");
+                for (seed, m) in [1u64, 2].iter().zip(&marks) {
+                    let seed_points = outcome
+                        .records
+                        .iter()
+                        .filter(|r| r.seed == *seed)
+                        .map(|r| r.front.len())
+                        .sum::<usize>();
+                    assert!(*m >= seed_points, "seed {seed}: {tag}");
+                }
+                assert!(
+                    marks.iter().sum::<usize>() >= total_front_points(&outcome.records),
+                    "{tag}"
+                );
+            }
             // Two panels (hypervolume, weighted return) and one panel (UAV-MEC).
             "convergence" => assert_eq!(marks.len(), 2),
             "training" => assert_eq!(marks.len(), 1),

@@ -108,6 +108,15 @@ fn obs_bounds(c: &EnvConfig) -> (Vec<f32>, Vec<f32>) {
         lo.extend([-1.0, -1.0, 0.0, 0.0]);
         hi.extend([1.0; 4]);
     }
+    if c.observes_gd_set() {
+        // Per GD: relative x and y, the head task's age, the bits feature, in the disc, the
+        // current target.
+        let bits_hi = hi.get(6).copied().unwrap_or(1.0);
+        for _ in 0..n {
+            lo.extend([-1.0, -1.0, 0.0, 0.0, 0.0, 0.0]);
+            hi.extend([1.0, 1.0, 1.0, bits_hi, 1.0, 1.0]);
+        }
+    }
     debug_assert_eq!(lo.len(), c.obs_dim());
     (lo, hi)
 }

@@ -158,6 +158,14 @@ pub fn parse_options(kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<Options> {
     let cfg: EnvConfig = parse(Value::Mapping(env), "")?;
     cfg.check().map_err(|(k, m)| option_error(&k, m))?;
     debug_assert_eq!(cfg.kind, EnvKind::UavMec);
+    if cfg.act_dim() != 3 {
+        // The Python spaces and `run_slot` take the 3-value actions; `gd-score`'s N + 2 are
+        // not wired through them yet.
+        return Err(option_error(
+            "action",
+            "`gd-score` is not available from Python (its action has a score per GD); use              `polar`, `velocity` or `gd-speed`",
+        ));
+    }
     let scheduler: Box<dyn Scheduler> = parse(scheduler, SCHEDULER)?;
     Ok(Options {
         env: cfg,

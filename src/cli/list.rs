@@ -15,13 +15,20 @@ use serde_yaml::Value;
 
 /// The environment's options of docs/env-model.md section 4 (a path into the env config) and
 /// the values each takes; the first is the paper's. A unit test parses every value.
-pub const ENV_OPTIONS: [(&str, &[&str]); 10] = [
-    ("action", &["polar", "velocity", "gd-speed"]),
+pub const ENV_OPTIONS: [(&str, &[&str]); 12] = [
+    ("action", &["polar", "velocity", "gd-speed", "gd-score"]),
     ("gd_rank", &["oldest", "nearest", "tour"]),
     ("gd_pick", &["on-arrival", "every-slot"]),
     ("boundary", &["hover-penalty", "clip"]),
     ("alpha", &["fraction", "single-nearest"]),
     ("min_speed", &["zero", "endurance"]),
+    (
+        "load",
+        &[
+            "null (arrival_prob at every GD)",
+            "{hot: 3, hot_prob: 0.8, cold_prob: 0.2, moving: true}",
+        ],
+    ),
     ("observation.gd_positions", &["false", "true"]),
     ("observation.nearest_gd", &["false", "true"]),
     ("observation.bits", &["clip", "log"]),
@@ -29,13 +36,15 @@ pub const ENV_OPTIONS: [(&str, &[&str]); 10] = [
         "observation.bits_scale_bits",
         &["20.0e6", "any positive number of bits"],
     ),
+    ("observation.gd_set", &["false", "true"]),
 ];
 
 /// The presets `bench list env` knows, by name.
-const PRESETS: [(&str, Preset); 3] = [
+const PRESETS: [(&str, Preset); 4] = [
     ("paper", Preset::Paper),
     ("learnable", Preset::Learnable),
     ("learnable-gd", Preset::LearnableGd),
+    ("uneven", Preset::Uneven),
 ];
 
 /// The value of `path` (dotted) in `v`, as YAML text.
@@ -60,7 +69,7 @@ pub fn env_options(preset: Option<&str>) -> Result<String, BadInput> {
             .find(|(n, _)| *n == name)
             .ok_or_else(|| {
                 BadInput::msg(format!(
-                    "no preset `{name}`: the presets are paper, learnable, learnable-gd"
+                    "no preset `{name}`: the presets are paper, learnable, learnable-gd, uneven"
                 ))
             })?],
     };
@@ -280,8 +289,13 @@ mod tests {
         // Each printed block is an env that reads back as its preset, resolved.
         let text = env_options(None).expect("lists");
         let blocks: Vec<&str> = text.split("\nenv:\n").skip(1).collect();
-        assert_eq!(blocks.len(), 3);
-        let presets = [Preset::Paper, Preset::Learnable, Preset::LearnableGd];
+        assert_eq!(blocks.len(), 4);
+        let presets = [
+            Preset::Paper,
+            Preset::Learnable,
+            Preset::LearnableGd,
+            Preset::Uneven,
+        ];
         for (b, preset) in blocks.iter().zip(presets) {
             let env: EnvConfig = serde_yaml::from_str(&b.replace("\n  ", "\n")[2..])
                 .unwrap_or_else(|e| panic!("{e}: {b}"));
@@ -300,6 +314,8 @@ mod tests {
             serde_yaml::from_str(&blocks[2].replace("\n  ", "\n")[2..]).expect("parses");
         assert_eq!(gd.action_mode(), ActionMode::GdSpeed);
         assert!(blocks[2].contains("  gd_rank: oldest  # oldest | nearest | tour\n"));
+        assert!(blocks[3]
+            .contains("  load: {hot: 3, hot_prob: 0.8, cold_prob: 0.2, moving: true}  # null"));
         // Every listed value (bar the free number) is accepted at its path.
         for (path, values) in ENV_OPTIONS {
             for v in values.iter().filter(|v| !v.contains(' ')) {

@@ -17,6 +17,7 @@ pub mod new;
 pub mod plan;
 pub mod report;
 pub mod run;
+pub mod trace;
 pub mod validate;
 
 use crate::{exit, suite};
@@ -41,7 +42,7 @@ pub enum Command {
     List {
         /// scheduler, trajectory or learner (or schedulers, trajectories, learners), or env.
         kind: Option<String>,
-        /// One plugin's tag (e.g. sa), or with `env` one preset (paper, learnable, learnable-gd).
+        /// One plugin's tag (e.g. sa), or with `env` one preset (paper, learnable, learnable-gd, uneven).
         tag: Option<String>,
     },
     /// Write a new plugin crate plugins/NAME (a working skeleton, a unit test and a suite) and
@@ -114,6 +115,9 @@ pub enum Command {
         #[arg(long, value_name = "K", default_value_t = 50)]
         weights: usize,
     },
+    /// Fly one saved front policy of a finished run again (evaluation episode E, its
+    /// deterministic policy, as the run evaluated it) and write the UAV's path as CSV.
+    Trace(trace::Args),
 }
 
 /// An error that is the user's input, exit code 2: a library's error, kept with its kind and
@@ -242,6 +246,7 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<i32> {
         } => merge::cmd(&dirs, &out, force, allow_missing),
         Command::Report { dir, save_baseline } => report::cmd(&dir, save_baseline.as_deref()),
         Command::Plan(args) => plan::cmd(args),
+        Command::Trace(args) => trace::cmd(args),
     }
 }
 

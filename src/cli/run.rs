@@ -164,7 +164,7 @@ pub(crate) fn restart_vars(
 /// libtorch reads `ATEN_CPU_CAPABILITY` once, at its first kernel, MKL reads `MKL_CBWR` once,
 /// and glibc reads `GLIBC_TUNABLES` at the process's start, so they must be in the environment
 /// from the start. On Unix the process is replaced (`exec`); returns only on failure.
-fn restart_with(vars: &[(&str, &str)]) -> anyhow::Result<i32> {
+pub(crate) fn restart_with(vars: &[(&str, &str)]) -> anyhow::Result<i32> {
     let exe = std::env::current_exe().context("starting bench again: finding bench itself")?;
     let mut cmd = std::process::Command::new(exe);
     cmd.args(std::env::args_os().skip(1));

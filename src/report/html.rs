@@ -1,5 +1,6 @@
 //! `report.html`: one self-contained page (inline CSS, inline SVG figures, no outside
-//! resources) with the summary table, every figure and the cells, readable offline.
+//! resources) with the summary table, the per-seed table of HV fraction and cardinality, every
+//! figure and the cells, readable offline.
 //!
 //! A short inline script counts, once the page is laid out, the coloured marks (points, lines,
 //! bands, bars) that the browser rendered inside each figure's plot panels, and writes the
@@ -11,7 +12,10 @@
 //! metrics.
 
 use super::plots::Figure;
-use super::{cell_text, notes_for, present, seeds_text};
+use super::{
+    cell_text, notes_for, present, seed_cardinality_text, seed_hv_text, seed_table, seeds_text,
+    SeedTable, SEED_TABLE_NOTE, SEED_TABLE_TITLE,
+};
 use crate::results::{CellRecord, CellStatus, Summary};
 use crate::suite::{Provenance, Suite};
 
@@ -142,6 +146,9 @@ pub fn render(
     out.push_str(&format!("<p class=\"meta\">{meta}</p>\n"));
 
     summary_table(&mut out, summary);
+    if let Some(t) = seed_table(suite, records) {
+        per_seed_table(&mut out, &t);
+    }
     figure_section(&mut out, figures);
     cell_table(&mut out, records);
     out.push_str(&format!("<script>{CHECK}</script>\n</body>\n</html>\n"));
@@ -176,6 +183,35 @@ fn summary_table(out: &mut String, summary: &Summary) {
         }
         out.push_str("</ul>\n");
     }
+}
+
+/// The per-seed table: one row per method, a column pair (HV fraction, cardinality) per seed.
+fn per_seed_table(out: &mut String, t: &SeedTable) {
+    out.push_str(&format!(
+        "<h2>{}</h2>\n<p>{}</p>\n<table class=\"per-seed\">\n<tr><th rowspan=\"2\">method</th>",
+        escape(SEED_TABLE_TITLE),
+        escape(SEED_TABLE_NOTE)
+    ));
+    for s in &t.seeds {
+        out.push_str(&format!("<th colspan=\"2\">seed {s}</th>"));
+    }
+    out.push_str("</tr>\n<tr>");
+    for _ in &t.seeds {
+        out.push_str("<th>HV fraction</th><th>cardinality</th>");
+    }
+    out.push_str("</tr>\n");
+    for (name, scores) in &t.rows {
+        out.push_str(&format!("<tr><td>{}</td>", escape(name)));
+        for (h, c) in scores {
+            out.push_str(&format!(
+                "<td>{}</td><td>{}</td>",
+                seed_hv_text(*h),
+                seed_cardinality_text(*c)
+            ));
+        }
+        out.push_str("</tr>\n");
+    }
+    out.push_str("</table>\n");
 }
 
 /// Every figure, inline, with its caption and the panels the render check reads.

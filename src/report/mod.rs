@@ -381,6 +381,95 @@ impl Exporter for Markdown {
     }
 }
 
+/// The title of the per-seed table of [`seed_table`], in `report.md` and `report.html`.
+pub const SEED_TABLE_TITLE: &str = "HV fraction and cardinality by method and seed";
+
+/// What the per-seed table says under its title.
+pub const SEED_TABLE_NOTE: &str = "Each seed's finished cell: its HV fraction of the feasible \
+    box and its cardinality (the non-dominated members of its front); `-` where the cell did \
+    not finish or has no such value.";
+
+/// One seed's HV fraction and cardinality of a method, each `None` where missing.
+pub type SeedScores = (Option<f64>, Option<usize>);
+
+/// The per-seed reading of the front metrics: one row per method (suite order), one pair
+/// (HV fraction, cardinality) per seed of the suite.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SeedTable {
+    /// The suite's seeds, in its order.
+    pub seeds: Vec<u64>,
+    /// Each method's name and its scores on each seed of [`SeedTable::seeds`].
+    pub rows: Vec<(String, Vec<SeedScores>)>,
+}
+
+/// The per-seed table of `records`, or none when no finished cell has an HV fraction or a
+/// cardinality (a suite of single-weight learners on Pendulum).
+pub fn seed_table(suite: &Suite, records: &[CellRecord]) -> Option<SeedTable> {
+    let rows: Vec<(String, Vec<SeedScores>)> = suite
+        .methods
+        .iter()
+        .map(|m| {
+            let scores = suite
+                .seeds
+                .iter()
+                .map(|&seed| {
+                    records
+                        .iter()
+                        .find(|r| {
+                            r.method == m.name && r.seed == seed && r.status == CellStatus::Ok
+                        })
+                        .map_or((None, None), |r| (r.hv_fraction, r.cardinality))
+                })
+                .collect();
+            (m.name.clone(), scores)
+        })
+        .collect();
+    let any = rows
+        .iter()
+        .flat_map(|(_, s)| s)
+        .any(|(h, c)| h.is_some() || c.is_some());
+    any.then(|| SeedTable {
+        seeds: suite.seeds.clone(),
+        rows,
+    })
+}
+
+/// An HV fraction as the per-seed table shows it: 4 decimals, `-` when missing.
+pub fn seed_hv_text(h: Option<f64>) -> String {
+    h.map_or("-".into(), |h| format!("{h:.4}"))
+}
+
+/// A cardinality as the per-seed table shows it, `-` when missing.
+pub fn seed_cardinality_text(c: Option<usize>) -> String {
+    c.map_or("-".into(), |c| c.to_string())
+}
+
+/// The per-seed table as markdown, to follow the summary table in `report.md`: one row per
+/// method, an HV fraction and a cardinality column per seed.
+pub fn seed_table_markdown(t: &SeedTable) -> String {
+    let mut out = format!("\n## {SEED_TABLE_TITLE}\n\n{SEED_TABLE_NOTE}\n\n| method |");
+    for s in &t.seeds {
+        out.push_str(&format!(" seed {s} HV fraction | seed {s} cardinality |"));
+    }
+    out.push_str("\n|---|");
+    for _ in &t.seeds {
+        out.push_str("---:|---:|");
+    }
+    out.push('\n');
+    for (name, scores) in &t.rows {
+        out.push_str(&format!("| {} |", escape::markdown(name)));
+        for (h, c) in scores {
+            out.push_str(&format!(
+                " {} | {} |",
+                seed_hv_text(*h),
+                seed_cardinality_text(*c)
+            ));
+        }
+        out.push('\n');
+    }
+    out
+}
+
 /// The summary as CSV: one row per method, mean and half-width columns per metric (empty where
 /// a method lacks the metric). The method's name is one field as [`escape::csv_field`] writes
 /// it (RFC 4180 quoting; a leading `'` on a name a spreadsheet would run as a formula).
@@ -433,7 +522,8 @@ impl Exporter for Json {
 /// Every exporter, in the order [`write_reports`] writes their files.
 pub const EXPORTERS: [&(dyn Exporter + Sync); 3] = [&Json, &Markdown, &Csv];
 
-/// Writes the reports of `records`: `summary.json`, `summary.csv`, `report.md`, the SVG
+/// Writes the reports of `records`: `summary.json`, `summary.csv`, `report.md` (the summary
+/// table, then the per-seed table of [`seed_table`]), the SVG
 /// figures under `figures/` and the self-contained `report.html`; returns the summary.
 ///
 /// The tables are written first: a figure that cannot be drawn is an error after them, and the
@@ -446,8 +536,15 @@ pub fn write_reports(
     let names: Vec<String> = suite.methods.iter().map(|m| m.name.clone()).collect();
     let summary = summarise(&suite.name, &names, records);
     let rd = ResultsDir::new(dir);
+    let seeds = seed_table(suite, records);
     for ex in EXPORTERS {
-        write_atomic(&rd.file(ex.file_name()), ex.render(&summary).as_bytes())?;
+        let mut text = ex.render(&summary);
+        if ex.file_name() == ResultsDir::REPORT_MD {
+            if let Some(t) = &seeds {
+                text.push_str(&seed_table_markdown(t));
+            }
+        }
+        write_atomic(&rd.file(ex.file_name()), text.as_bytes())?;
     }
     let figures = plots::figures(suite, records).map_err(|e| ResultsError {
         path: rd.figures(),
@@ -584,6 +681,41 @@ mod tests {
             trajectory: vec![],
             ..CellRecord::default()
         }
+    }
+
+    #[test]
+    fn the_per_seed_table_reads_each_seeds_cell_and_marks_what_is_missing() {
+        let suite = test_suite(
+            "name: t\nseeds: [1, 2]\nenv: {gds: 3, slots: 10}\nmethods:\n  - {name: \"-a\", learner: {kind: greedy}}\n  - {name: b, learner: {kind: greedy}}\n",
+        );
+        let mut a1 = rec("-a", 1, 10.0, true);
+        a1.hv_fraction = Some(0.123_456);
+        a1.cardinality = Some(3);
+        // Seed 2 of `-a` failed; `b` has no record at all.
+        let recs = [a1, rec("-a", 2, 0.0, false)];
+        let t = seed_table(&suite, &recs).expect("a table");
+        assert_eq!(t.seeds, [1, 2]);
+        assert_eq!(
+            t.rows,
+            [
+                (
+                    "-a".to_string(),
+                    vec![(Some(0.123_456), Some(3)), (None, None)]
+                ),
+                ("b".to_string(), vec![(None, None), (None, None)]),
+            ]
+        );
+        let md = seed_table_markdown(&t);
+        assert!(
+            md.contains(
+                "| method | seed 1 HV fraction | seed 1 cardinality | seed 2 HV fraction | seed 2 \
+                 cardinality |\n|---|---:|---:|---:|---:|\n| -a | 0.1235 | 3 | - | - |\n| b | - | - \
+                 | - | - |\n"
+            ),
+            "{md}"
+        );
+        // Nothing to show: no table.
+        assert_eq!(seed_table(&suite, &[rec("b", 1, 1.0, true)]), None);
     }
 
     #[test]

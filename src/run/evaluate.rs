@@ -159,8 +159,13 @@ pub(super) fn evaluate_heuristic(
         policy.begin_episode(&env)?;
         let mut rng = cell.policy_rng(e);
         while !env.is_done() {
-            let c = policy.control(&env, &mut rng);
-            env.step_direct(c)?;
+            match policy.action(&env) {
+                Some(a) => env.step(a)?,
+                None => {
+                    let c = policy.control(&env, &mut rng);
+                    env.step_direct(c)?
+                }
+            };
             run.steps += 1;
         }
         if e == 0 {

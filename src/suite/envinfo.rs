@@ -44,11 +44,51 @@ pub fn describe(env: &EnvConfig) -> String {
         "max-range speed (min P(v)/v): {v_mr:.2} m/s, {:.2} J/m",
         p.propulsion_power_w(v_mr) / v_mr
     );
+    let v_min = match env.min_speed_mode() {
+        MinSpeed::Endurance => v_me,
+        MinSpeed::Zero => 0.0,
+    };
+    if env.action_mode() == ActionMode::GdScore {
+        let _ = writeln!(
+            out,
+            "action gd-score: {} values; a_1..a_{} score the GDs, the target the highest-scored \
+             GD with work outside the coverage disc (NaN lowest, ties by index), {}; a_{} = -1 \
+             to 1 flies {v_min:.2} to {v_max:.2} m/s, a_{} is alpha",
+            env.act_dim(),
+            env.gds,
+            match env.gd_pick_mode() {
+                GdPick::OnArrival => "picked when the last one is reached",
+                GdPick::EverySlot => "picked in every slot",
+            },
+            env.gds + 1,
+            env.gds + 2
+        );
+    }
+    if env.observes_gd_set() {
+        let _ = writeln!(
+            out,
+            "observation gd_set: the last {} values are one row of {} per GD, in GD order \
+             (dx / x_max, dy / y_max, head age, bits feature, covered, current target)",
+            mecbench_sdk::env::GD_SET_ROW * env.gds,
+            mecbench_sdk::env::GD_SET_ROW
+        );
+    }
+    if let Some(l) = env.load_mode() {
+        let _ = writeln!(
+            out,
+            "load: {} of {} GDs hot at {} tasks/slot, the others at {}; the hot GDs drawn {}",
+            l.hot,
+            env.gds,
+            l.hot_prob,
+            l.cold_prob,
+            if l.moving {
+                "anew every episode"
+            } else {
+                "once with the map"
+            }
+        );
+    }
     if env.action_mode() == ActionMode::GdSpeed {
-        let v_min = match env.min_speed_mode() {
-            MinSpeed::Endurance => v_me,
-            MinSpeed::Zero => 0.0,
-        };
         let _ = writeln!(
             out,
             "action gd-speed: a2 = -1 to 1 flies {v_min:.2} to {v_max:.2} m/s; a1 picks among the \
@@ -80,12 +120,20 @@ pub fn describe(env: &EnvConfig) -> String {
     );
     let mean_bits = 0.5 * (env.task_bits.min + env.task_bits.max);
     let mean_mu = 0.5 * (env.cycles_per_bit.min + env.cycles_per_bit.max);
+    // Tasks per slot over all GDs: N p, or under `load` hot p_hot + (N - hot) p_cold.
+    let per_slot = match env.load_mode() {
+        None => env.arrival_prob * env.gds as f64,
+        Some(l) => {
+            let hot = l.hot.min(env.gds);
+            hot as f64 * l.hot_prob + (env.gds - hot) as f64 * l.cold_prob
+        }
+    };
     let _ = writeln!(
         out,
         "offered load: {:.2} tasks/slot, mean compute {:.3} s/task, CPU utilisation if all served {:.2}",
-        env.arrival_prob * env.gds as f64,
+        per_slot,
         mean_bits * mean_mu / env.cpu_hz,
-        env.arrival_prob * env.gds as f64 * mean_bits * mean_mu / env.cpu_hz / env.slot_s
+        per_slot * mean_bits * mean_mu / env.cpu_hz / env.slot_s
     );
     out
 }
@@ -124,5 +172,27 @@ mod tests {
         ] {
             assert!(s.contains(needle), "missing `{needle}` in\n{s}");
         }
+    }
+
+    #[test]
+    fn uneven_gd_score_and_gd_set_are_printed() {
+        let env: mecbench_sdk::EnvConfig =
+            serde_yaml::from_str("preset: uneven\naction: gd-score\nobservation: {gd_set: true}")
+                .expect("parses");
+        let s = super::describe(&env);
+        for needle in [
+            "preset: uneven\n",
+            "action: gd-score\n",
+            "gd_pick: on-arrival\n",
+            "  gd_set: true\n",
+            "load:\n  hot: 3\n  hot_prob: 0.8\n  cold_prob: 0.2\n  moving: true\n",
+            "action gd-score: 12 values",
+            "observation gd_set: the last 60 values are one row of 6 per GD",
+            "load: 3 of 10 GDs hot at 0.8 tasks/slot, the others at 0.2",
+            "offered load: 3.80 tasks/slot",
+        ] {
+            assert!(s.contains(needle), "missing `{needle}` in\n{s}");
+        }
+        assert!(!s.contains("gd_rank"));
     }
 }

@@ -360,7 +360,7 @@ pub fn build_context(
 ) -> BuildContext {
     let m = env.num_objectives();
     let (obs_dim, act_dim) = match env.kind {
-        EnvKind::UavMec => (env.obs_dim(), 3),
+        EnvKind::UavMec => (env.obs_dim(), env.act_dim()),
         EnvKind::Pendulum => (3, 1),
     };
     BuildContext {

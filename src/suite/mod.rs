@@ -711,8 +711,8 @@ fn dry_check(suite: &Suite) -> Result<(), (usize, String)> {
                 if m.weight.is_some() {
                     return Err((
                         i,
-                        "a greedy method whose trajectory lists values is a front: it takes no \
-                         `weight`"
+                        "a heuristic front (a greedy method whose trajectory lists values, or a \
+                         `constant` method whose action does) takes no `weight`"
                             .into(),
                     ));
                 }

@@ -129,7 +129,7 @@ fn estimate_impl(suite: &Suite, host: Option<&HostSpeed>) -> Workload {
     let mut records = 0.0;
     for (i, m) in suite.methods.iter().enumerate() {
         let env = suite.env_for(m);
-        let learns = m.learner.typetag_name() != "greedy";
+        let learns = !matches!(m.learner.typetag_name(), "greedy" | "constant");
         w.learners |= learns;
         let (slots, gds) = match env.kind {
             EnvKind::UavMec => (env.slots as f64, env.gds as f64),
@@ -190,7 +190,7 @@ fn cell_work(
     episodes: f64,
     speed: f64,
 ) -> CellWork {
-    let learns = m.learner.typetag_name() != "greedy";
+    let learns = !matches!(m.learner.typetag_name(), "greedy" | "constant");
     let evaluated = m.learner.evaluated_policies() as f64;
     if !learns {
         return CellWork {
@@ -317,7 +317,7 @@ pub fn check_suite(suite: &Suite) -> Result<(), (String, String)> {
     for (i, m) in suite.methods.iter().enumerate() {
         let env = suite.env_for(m);
         let (obs_dim, act_dim) = match env.kind {
-            EnvKind::UavMec => (env.obs_dim() as u64, 3),
+            EnvKind::UavMec => (env.obs_dim() as u64, env.act_dim() as u64),
             EnvKind::Pendulum => (3, 1),
         };
         check_learner(&m.learner.workload(), obs_dim, act_dim)

@@ -35,6 +35,7 @@
 #![warn(missing_docs)]
 
 pub mod heads;
+pub mod set;
 
 /// The dimensions of an actor-critic.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

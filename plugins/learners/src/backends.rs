@@ -87,6 +87,21 @@ fn learners(backend: Backend) -> Vec<(&'static str, Box<dyn Learner>, usize)> {
     ]
 }
 
+/// PPO with the set policy ([`crate::ppo::PolicyShape::Set`]) at the test's small sizes.
+fn set_ppo(backend: Backend) -> Ppo {
+    Ppo {
+        steps_per_iter: 256,
+        epochs: 2,
+        num_minibatches: 4,
+        num_envs: 2,
+        hidden: vec![16, 16],
+        learning_rate: 1e-3,
+        backend,
+        policy: crate::ppo::PolicyShape::Set,
+        ..Ppo::default()
+    }
+}
+
 /// The two-objective Pendulum (reward components: the angle and speed cost, the torque cost).
 fn pendulum() -> EnvFactory {
     Arc::new(|| Box::new(Pendulum::new(true)) as Box<dyn MoEnv>)
@@ -95,11 +110,18 @@ fn pendulum() -> EnvFactory {
 /// The weights of the population's tasks (the first alone when not a population).
 const WEIGHTS: [[f64; 2]; 3] = [[0.8, 0.2], [0.5, 0.5], [0.1, 0.9]];
 
-fn agent(learner: &dyn Learner, weight: &[f64], seed: u64, cuda: bool) -> Box<dyn Agent> {
+fn agent(
+    learner: &dyn Learner,
+    weight: &[f64],
+    seed: u64,
+    cuda: bool,
+    f: &EnvFactory,
+) -> Box<dyn Agent> {
+    let env = f();
     let ctx = BuildContext {
-        obs_dim: 3,
-        act_dim: 1,
-        num_objectives: 2,
+        obs_dim: env.obs_dim(),
+        act_dim: env.act_dim(),
+        num_objectives: env.num_objectives(),
         weight: weight.to_vec(),
         seed,
         cuda,
@@ -147,11 +169,11 @@ fn trained(
     population: bool,
     cuda: bool,
     dir: &Path,
+    f: &EnvFactory,
 ) -> Vec<(BTreeMap<String, Vec<f32>>, BTreeMap<String, Vec<f32>>)> {
-    let f = pendulum();
     let n = if population { WEIGHTS.len() } else { 1 };
     let mut agents: Vec<Box<dyn Agent>> = (0..n)
-        .map(|k| agent(learner, &WEIGHTS[k], 11 + k as u64, cuda))
+        .map(|k| agent(learner, &WEIGHTS[k], 11 + k as u64, cuda, f))
         .collect();
     let before: Vec<_> = agents
         .iter()
@@ -161,7 +183,7 @@ fn trained(
     let mut envs: Vec<VecEnv> = agents
         .iter()
         .enumerate()
-        .map(|(k, a)| VecEnv::new(&f, a.num_envs(), 40 + k as u64))
+        .map(|(k, a)| VecEnv::new(f, a.num_envs(), 40 + k as u64))
         .collect();
     if population {
         let (first, rest) = agents.split_first_mut().expect("agents");
@@ -197,13 +219,21 @@ fn max_diff(a: &BTreeMap<String, Vec<f32>>, b: &BTreeMap<String, Vec<f32>>) -> f
         .fold(0.0, f64::max)
 }
 
-/// `torch` (on `cuda` or the CPU) against `cpu`, for every learner, alone and as a population.
+/// `torch` (on `cuda` or the CPU) against `cpu`, for every learner, alone and as a population,
+/// on the Pendulum; and PPO's set policy on [`crate::testutil::SetPick`].
 fn torch_matches_cpu(cuda: bool) {
     tch::set_num_threads(1);
     let tmp = tempfile_dir();
-    let cpu = learners(Backend::Cpu);
-    let torch = learners(Backend::Torch);
+    let mut cpu = learners(Backend::Cpu);
+    let mut torch = learners(Backend::Torch);
+    cpu.push(("ppo set", Box::new(set_ppo(Backend::Cpu)), 3));
+    torch.push(("ppo set", Box::new(set_ppo(Backend::Torch)), 3));
     for ((name, c, iters), (_, t, _)) in cpu.iter().zip(&torch) {
+        let f = if name.ends_with("set") {
+            crate::testutil::set_pick(4)
+        } else {
+            pendulum()
+        };
         for population in [false, true] {
             let what = format!(
                 "{name} {}{}",
@@ -211,8 +241,8 @@ fn torch_matches_cpu(cuda: bool) {
                 if cuda { " on CUDA" } else { "" }
             );
             let dir = tmp.join(format!("{name}-{population}"));
-            let a = trained(c.as_ref(), *iters, population, false, &dir.join("cpu"));
-            let b = trained(t.as_ref(), *iters, population, cuda, &dir.join("torch"));
+            let a = trained(c.as_ref(), *iters, population, false, &dir.join("cpu"), &f);
+            let b = trained(t.as_ref(), *iters, population, cuda, &dir.join("torch"), &f);
             for (k, ((a0, a1), (b0, b1))) in a.iter().zip(&b).enumerate() {
                 assert_eq!(max_diff(a0, b0), 0.0, "{what}, agent {k}: the same start");
                 let moved = max_diff(a0, a1);
@@ -281,4 +311,86 @@ fn the_cpu_backend_refuses_cuda() {
             "{name}: {e}"
         );
     }
+}
+
+/// The deterministic action of `agent` for `obs`.
+fn act(agent: &mut dyn Agent, obs: &[f32], ad: usize) -> Vec<f32> {
+    let mut a = vec![0f32; ad];
+    agent.act(obs, true, &mut a);
+    a
+}
+
+#[test]
+fn renaming_the_gds_renames_the_set_policys_scores() {
+    // A trained set policy (both backends) on 5 GDs: an observation and the same one with
+    // the GDs' rows in another order. The scores come back in that order and the speed and
+    // the share are the same, bit for bit (the pooling sums in sorted order, each GD's row
+    // runs through the same network on its own).
+    let gds = 5;
+    let f = crate::testutil::set_pick(gds);
+    let mut env = f();
+    let (od, ad) = (env.obs_dim(), env.act_dim());
+    let mut obs = vec![0f32; od];
+    env.reset(3, &mut obs);
+    let perm = [2usize, 4, 0, 1, 3];
+    let mut renamed = obs.clone();
+    for (j, &i) in perm.iter().enumerate() {
+        let row = crate::testutil::ROW;
+        renamed[5 + row * j..5 + row * (j + 1)]
+            .copy_from_slice(&obs[5 + row * i..5 + row * (i + 1)]);
+    }
+    for backend in [Backend::Cpu, Backend::Torch] {
+        let mut a = agent(&set_ppo(backend), &[0.5, 0.5], 7, false, &f);
+        let mut envs = VecEnv::new(&f, a.num_envs(), 1);
+        a.train(&mut envs, 2).expect("trains");
+        let x = act(a.as_mut(), &obs, ad);
+        let y = act(a.as_mut(), &renamed, ad);
+        for (j, &i) in perm.iter().enumerate() {
+            assert_eq!(y[j], x[i], "{backend:?}: GD {i}, renamed {j}");
+        }
+        assert_eq!(y[gds..], x[gds..], "{backend:?}: speed and share");
+        // Not a constant policy: the scores differ between GDs.
+        assert!(x[..gds].iter().any(|&s| s != x[0]), "{backend:?}: {x:?}");
+    }
+}
+
+#[test]
+fn the_set_policy_learns_to_pick_the_gd_the_reward_asks_for() {
+    // SetPick rewards the GD with the largest first feature: chance picks it 1 time in 4;
+    // the optimum every time. PPO's set policy, trained on the first objective alone.
+    let gds = 4;
+    let f = crate::testutil::set_pick(gds);
+    let ppo = Ppo {
+        steps_per_iter: 512,
+        num_envs: 4,
+        hidden: vec![32, 32],
+        learning_rate: 3e-3,
+        policy: crate::ppo::PolicyShape::Set,
+        ..Ppo::default()
+    };
+    let mut a = agent(&ppo, &[1.0, 0.0], 5, false, &f);
+    let mut envs = VecEnv::new(&f, a.num_envs(), 2);
+    a.train(&mut envs, 30).expect("trains");
+    let mut env = f();
+    let (od, ad) = (env.obs_dim(), env.act_dim());
+    let (mut obs, mut r) = (vec![0f32; od], vec![0f64; 2]);
+    let (mut hits, mut steps) = (0.0, 0);
+    for ep in 0..25 {
+        env.reset(1000 + ep, &mut obs);
+        loop {
+            let x = act(a.as_mut(), &obs, ad);
+            let done = env.step(&x, &mut obs, &mut r);
+            hits += r[0];
+            steps += 1;
+            if done {
+                break;
+            }
+        }
+    }
+    let rate = hits / f64::from(steps);
+    eprintln!("the set policy picks the right GD in {rate:.3} of {steps} steps");
+    assert!(
+        rate >= 0.8,
+        "picked the right GD in {rate} of the steps (chance: 0.25)"
+    );
 }

@@ -24,9 +24,9 @@ fn layout(core: &Core) -> Result<(Vec<LayerAt>, Option<usize>), PluginError> {
         .map(|(k, (off, _))| (k, off))
         .collect();
     let missing = |k: &str| PluginError::Training(format!("fused update: no variable {k}"));
-    let mut widths = vec![core.dims.od];
+    let mut widths = vec![core.net.od];
     widths.extend_from_slice(&core.hidden);
-    widths.push(core.dims.ad.max(core.dims.m));
+    widths.push(core.net.ad.max(core.net.m));
     let mut layers = Vec::with_capacity(widths.len() - 1);
     for (l, w) in widths.windows(2).enumerate() {
         let key = |what: &str| format!("{}.l{l}.{what}", ActorCritic::PREFIX);
@@ -45,7 +45,7 @@ fn layout(core: &Core) -> Result<(Vec<LayerAt>, Option<usize>), PluginError> {
 pub(crate) fn take(core: &Core, opt: &FlatAdam) -> Result<CpuActorCritic, PluginError> {
     let (layers, log_std_at) = layout(core)?;
     let c = opt.config();
-    let d = core.dims;
+    let d = core.net;
     Ok(CpuActorCritic::new(
         layers,
         core.activation,

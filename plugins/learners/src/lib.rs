@@ -4,7 +4,8 @@
 //! | tag | policy |
 //! |---|---|
 //! | `greedy` | flies a fixed [`Trajectory`](mecbench_sdk::Trajectory) (or a front, one per listed value) and serves the nearest eligible GD |
-//! | `ppo` | multi-objective PPO (clipped surrogate, GAE, vector critic) |
+//! | `constant` | flies one constant action through the env's action (or a front, one per listed value): the fixed-action heuristics of `gd-speed` |
+//! | `ppo` | multi-objective PPO (clipped surrogate, GAE, vector critic); `policy: set` scores each GD by one shared network |
 //! | `tdl` | target distribution learning, the paper's Algorithm 4 (eqs. 24-31) |
 //! | `sac` | multi-objective SAC (twin vector critics, entropy tuning) |
 //! | `td3` | multi-objective TD3 (twin vector critics, target smoothing, delayed actor) |
@@ -12,6 +13,7 @@
 #![warn(missing_docs)]
 
 // The algorithms, each one file read top to bottom: config, networks, update.
+mod constant;
 mod greedy;
 mod ppo;
 mod sac;
@@ -48,6 +50,7 @@ mod backends;
 #[cfg(test)]
 mod testutil;
 
+pub use constant::{ActionError, ActionSpec, Constant};
 pub use greedy::{Greedy, GreedyPolicy, TrajectorySpec};
 pub use ppo::Ppo;
 pub use sac::Sac;

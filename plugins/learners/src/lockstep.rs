@@ -121,7 +121,7 @@ impl PopNet {
             layers.push((get("weight")?, get("bias")?));
         }
         let log_std = by_name.get("log_std").map(|t| t.unsqueeze(1));
-        let out = first.dims.ad.max(first.dims.m) as i64;
+        let out = first.net.ad.max(first.net.m) as i64;
         Ok(PopNet {
             n,
             _vs: vs,
@@ -129,7 +129,7 @@ impl PopNet {
             layers,
             log_std,
             act: first.activation,
-            dims: first.dims,
+            dims: first.net,
             out,
             device,
             last: None,

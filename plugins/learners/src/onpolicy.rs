@@ -9,6 +9,7 @@
 use crate::normalise::{Normalisers, OBS_CLIP};
 use crate::policy::{ActorCritic, CpuMlp, Dims};
 use crate::validate::invalid;
+use mecbench_backend::set::SetLayout;
 use mecbench_nn::nn::{self as snn, Activation};
 use mecbench_nn::optim::FlatAdam;
 use mecbench_sdk::{Agent, Backend, BuildContext, PluginError, SimRng, TrainReport, VecEnv};
@@ -193,6 +194,37 @@ impl<A: OnPolicy> Agent for OnPolicyAgent<A> {
     }
 }
 
+/// The set policy's features per GD row (`observation.gd_set`: relative x, relative y, head
+/// task age, buffered bits, inside the coverage disc, the current target).
+pub(crate) const SET_ROW: usize = mecbench_sdk::env::GD_SET_ROW;
+/// The set policy's global features: the observation's first 5 values (x, y, t, queue, CPU).
+pub(crate) const SET_HEAD: usize = 5;
+/// The set policy's actions after the scores: the speed and the upload share.
+pub(crate) const SET_EXTRA: usize = 2;
+
+/// Ties the observation statistics of the set policy's GD rows: each feature's mean and
+/// variance become those of the rows pooled over the GDs (every GD's row has seen as many
+/// samples, so the pool's mean is the mean of the means and its variance the mean of
+/// var_i + mean_i^2 less the pooled mean squared). Every GD is then normalised alike, so a
+/// renaming of the GDs renames the normalised rows and the set policy stays equivariant.
+pub(crate) fn tie_rows(rms: &mut mecbench_nn::nn::RunningMeanStd, l: &SetLayout) {
+    let start = l.od - l.gds * l.row;
+    let n = l.gds as f64;
+    for k in 0..l.row {
+        let at = |i: usize| start + i * l.row + k;
+        let mean = (0..l.gds).map(|i| rms.mean[at(i)]).sum::<f64>() / n;
+        let sq = (0..l.gds)
+            .map(|i| rms.var[at(i)] + rms.mean[at(i)] * rms.mean[at(i)])
+            .sum::<f64>()
+            / n;
+        let var = (sq - mean * mean).max(0.0);
+        for i in 0..l.gds {
+            rms.mean[at(i)] = mean;
+            rms.var[at(i)] = var;
+        }
+    }
+}
+
 /// The state both on-policy agents share: the actor (mean) and vector critic ([`ActorCritic`]),
 /// normalisers, the agent's RNG and weight.
 pub(crate) struct Core {
@@ -210,7 +242,13 @@ pub(crate) struct Core {
     pub ret_acc: Vec<f64>,
     pub rng: SimRng,
     pub weight: Vec<f64>,
+    /// The problem's dimensions (observations, actions, objectives).
     pub dims: Dims,
+    /// The networks' dimensions: `dims`, or under the set policy the rows of
+    /// [`SetLayout::inner_dims`].
+    pub net: Dims,
+    /// The set policy's layout (`policy: set`), if it is one.
+    pub set: Option<SetLayout>,
     pub hidden: Vec<usize>,
     pub activation: Activation,
     /// Policy updates done so far (a child continues its parent's count).
@@ -219,7 +257,9 @@ pub(crate) struct Core {
 
 impl Core {
     /// Builds the networks for `ctx`, initialised from the agent's RNG
-    /// (`stream_rng(ctx.seed, "agent", 0)`); `log_std_init` adds PPO's log-std variable.
+    /// (`stream_rng(ctx.seed, "agent", 0)`); `log_std_init` adds PPO's log-std variable;
+    /// `set`: the set policy over the GDs ([`mecbench_backend::set`]) instead of one flat
+    /// network.
     pub(crate) fn new(
         kind: &str,
         ctx: &BuildContext,
@@ -227,6 +267,7 @@ impl Core {
         activation: Activation,
         log_std_init: Option<f64>,
         backend: Backend,
+        set: bool,
     ) -> Result<Self, PluginError> {
         if ctx.weight.len() != ctx.num_objectives {
             return Err(invalid(
@@ -256,11 +297,18 @@ impl Core {
             ad: ctx.act_dim,
             m: ctx.num_objectives,
         };
+        let set = if set {
+            let l = SetLayout::new(dims.od, dims.ad, SET_ROW, SET_HEAD, SET_EXTRA)
+                .map_err(|e| invalid(kind, "policy", format!("set: {e}")))?;
+            Some(l)
+        } else {
+            None
+        };
         let rng = mecbench_sdk::rng::stream_rng(ctx.seed, "agent", 0);
         let mut core = Self::empty(
             device,
             fused,
-            dims,
+            (dims, set),
             hidden,
             activation,
             log_std_init,
@@ -285,19 +333,27 @@ impl Core {
     fn empty(
         device: Device,
         fused: bool,
-        dims: Dims,
+        (dims, set): (Dims, Option<SetLayout>),
         hidden: &[usize],
         activation: Activation,
         log_std_init: Option<f64>,
         rng: SimRng,
         weight: Vec<f64>,
     ) -> Result<Self, PluginError> {
+        let net = set.map_or(dims, |l| {
+            let d = l.inner_dims(dims.m);
+            Dims {
+                od: d.od,
+                ad: d.ad,
+                m: d.m,
+            }
+        });
         let vs = VarStore::new(device);
         let root = vs.root();
-        let ac = ActorCritic::new(&vs, dims, hidden, activation);
+        let ac = ActorCritic::new(&vs, net, hidden, activation);
         let log_std = log_std_init
-            .map(|v| root.var_copy("log_std", &Tensor::from_slice(&vec![v as f32; dims.ad])));
-        let cpu_actor = Self::cpu_copy(&vs, dims, hidden, activation, fused)?;
+            .map(|v| root.var_copy("log_std", &Tensor::from_slice(&vec![v as f32; net.ad])));
+        let cpu_actor = Self::cpu_copy(&vs, net, hidden, activation, fused)?;
         Ok(Core {
             device,
             fused,
@@ -310,6 +366,8 @@ impl Core {
             rng,
             weight,
             dims,
+            net,
+            set,
             hidden: hidden.to_vec(),
             activation,
             iteration: 0,
@@ -320,7 +378,7 @@ impl Core {
     pub(crate) fn refresh_cpu(&mut self) -> Result<(), PluginError> {
         self.cpu_actor = Self::cpu_copy(
             &self.vs,
-            self.dims,
+            self.net,
             &self.hidden,
             self.activation,
             self.fused,
@@ -366,7 +424,7 @@ impl Core {
         let mut c = Self::empty(
             self.device,
             self.fused,
-            self.dims,
+            (self.dims, self.set),
             &self.hidden,
             self.activation,
             init,
@@ -393,7 +451,7 @@ impl Core {
         let mut x = obs.to_vec();
         self.norm.obs.normalise(&mut x, OBS_CLIP);
         let mut mean = Vec::new();
-        self.cpu_actor.forward(&x, 1, &mut mean);
+        self.actor_means(&x, 1, &mut mean);
         for (j, a) in action.iter_mut().enumerate().take(self.dims.ad) {
             let mut v = mean[j];
             if !deterministic {
@@ -403,10 +461,35 @@ impl Core {
         }
     }
 
+    /// The actor's means (`rows x ad`) of `rows` normalised observations `x`: the flat
+    /// network's, or the set policy's readout of its network rows.
+    pub(crate) fn actor_means(&self, x: &[f32], rows: usize, out: &mut Vec<f32>) {
+        match &self.set {
+            None => self.cpu_actor.forward(x, rows, out),
+            Some(l) => {
+                let mut ex = Vec::new();
+                l.expand(x, rows, &mut ex);
+                let mut inner = Vec::new();
+                self.cpu_actor.forward(&ex, rows * l.gds, &mut inner);
+                *out = l.means(&inner, rows);
+            }
+        }
+    }
+
+    /// The exploration sigma of every action dimension from the network's log-std (`net.ad`
+    /// values): the set policy's score sigma repeated for every GD.
+    pub(crate) fn expand_sigma(&self, inner: Vec<f32>) -> Vec<f32> {
+        match &self.set {
+            None => inner,
+            Some(l) => l.log_std(&inner),
+        }
+    }
+
     /// Whether this core and `other` can train in lockstep ([`crate::lockstep`]): the same
     /// dimensions, networks and device.
     pub(crate) fn lockstep_compatible(&self, other: &Core) -> bool {
         self.dims == other.dims
+            && self.set == other.set
             && self.hidden == other.hidden
             && self.activation == other.activation
             && self.device == other.device
@@ -439,6 +522,7 @@ mod tests {
             Activation::Tanh,
             Some(0.0),
             Backend::Auto,
+            false,
         )
         .unwrap();
         let w = &core.vs.variables()["ac.l2.weight"];

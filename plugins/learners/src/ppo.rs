@@ -10,6 +10,7 @@ use crate::rollout::Rollout;
 use crate::validate::{check_losses, hidden_layers, invalid};
 use crate::{advantage, fused, lockstep, rollout};
 use mecbench_backend::heads::{clipped_surrogate, squared_error, Gaussian};
+use mecbench_backend::set::{SetActorCritics, SetLayout};
 use mecbench_backend::{AcDims, AcGrads, ActorCritics, AdamStep};
 use mecbench_nn::nn::{self as snn, Activation};
 use mecbench_nn::optim::{AdamConfig, FlatAdam};
@@ -84,6 +85,32 @@ pub struct Ppo {
     /// so the cells without it keep their hashes.
     #[serde(skip_serializing_if = "Backend::is_auto")]
     pub backend: Backend,
+    /// The policy's shape: `flat` (one network over the whole observation) or `set` (one
+    /// network shared by the GDs scores each from its own row, the readout of
+    /// [`mecbench_backend::set`]; for `action: gd-score` with `observation.gd_set: true`).
+    /// Written out only when `set`, so the cells without it keep their hashes.
+    #[serde(skip_serializing_if = "PolicyShape::is_flat")]
+    pub policy: PolicyShape,
+}
+
+/// The shape of an on-policy learner's networks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PolicyShape {
+    /// One actor and one critic over the whole observation.
+    #[default]
+    Flat,
+    /// A set policy over the GDs: one network scores every GD from its own features and the
+    /// pooled ones, the speed and the upload share and the values are means of its rows'
+    /// outputs ([`mecbench_backend::set`]); renaming the GDs renames the scores.
+    Set,
+}
+
+impl PolicyShape {
+    /// Whether it is the default, `flat`.
+    pub fn is_flat(&self) -> bool {
+        *self == PolicyShape::Flat
+    }
 }
 
 impl Default for Ppo {
@@ -107,6 +134,7 @@ impl Default for Ppo {
             init_log_std: 0.0,
             init_action_mean: None,
             backend: Backend::Auto,
+            policy: PolicyShape::Flat,
         }
     }
 }
@@ -135,6 +163,7 @@ mecbench_sdk::register_plugin! {
         "init_log_std" => "initial log-std of the Gaussian (0)",
         "init_action_mean" => "initial mean action, one value per action dimension (absent: near 0)",
         "backend" => "auto, cpu (the project's kernels, CPU only) or torch (libtorch) (auto)",
+        "policy" => "flat, or set: one network shared by the GDs scores each (action: gd-score, observation.gd_set) (flat)",
     ],
 }
 
@@ -196,7 +225,34 @@ fn log_std(core: &Core) -> &Tensor {
 
 /// sigma = exp(log_std) as plain values.
 fn ppo_sigma(core: &Core) -> Vec<f32> {
-    mecbench_nn::nn::to_vec(&log_std(core).exp())
+    core.expand_sigma(mecbench_nn::nn::to_vec(&log_std(core).exp()))
+}
+
+/// Each agent's losses by name, or the update's error.
+type PopulationLosses = Result<Vec<Vec<(String, f64)>>, PluginError>;
+
+/// [`update`] on `pop`, or on the set policy over it ([`SetActorCritics`]) when `set` is
+/// given; the backend comes back with the losses.
+fn update_on<P: ActorCritics>(
+    cfg: &Ppo,
+    pop: P,
+    set: Option<SetLayout>,
+    cores: &mut [&mut Core],
+    ros: &[Rollout],
+    lrs: &[f64],
+) -> (P, PopulationLosses) {
+    match set {
+        None => {
+            let mut pop = pop;
+            let losses = update(cfg, &mut pop, cores, ros, lrs);
+            (pop, losses)
+        }
+        Some(l) => {
+            let mut s = SetActorCritics::new(pop, l);
+            let losses = update(cfg, &mut s, cores, ros, lrs);
+            (s.into_inner(), losses)
+        }
+    }
 }
 
 /// The standardised weighted advantages A_w (paper eq. 24) and the critic's returns of a
@@ -433,11 +489,13 @@ impl Ppo {
         ro: &Rollout,
     ) -> Result<Vec<(String, f64)>, PluginError> {
         let lr = [opt.lr()];
+        let set = core.set;
         let mut losses = if core.fused {
-            let mut ac = fused::take(core, opt)?;
-            let losses = update(
+            let ac = fused::take(core, opt)?;
+            let (ac, losses) = update_on(
                 self,
-                &mut ac,
+                ac,
+                set,
                 &mut [&mut *core],
                 std::slice::from_ref(ro),
                 &lr,
@@ -445,10 +503,11 @@ impl Ppo {
             fused::put(ac, core, opt)?;
             losses?
         } else {
-            let mut pop = lockstep::PopNet::gather(&[&*core], &[&*opt])?;
-            let losses = update(
+            let pop = lockstep::PopNet::gather(&[&*core], &[&*opt])?;
+            let (pop, losses) = update_on(
                 self,
-                &mut pop,
+                pop,
+                set,
                 &mut [&mut *core],
                 std::slice::from_ref(ro),
                 &lr,
@@ -527,8 +586,16 @@ impl OnPolicy for Ppo {
             self.activation,
             Some(self.init_log_std),
             self.backend,
+            self.policy == PolicyShape::Set,
         )?;
         if let Some(m) = &self.init_action_mean {
+            if core.set.is_some() {
+                return Err(invalid(
+                    "ppo",
+                    "init_action_mean",
+                    "is for the flat policy (the set policy's actions are read out of its rows)",
+                ));
+            }
             set_initial_mean(&mut core, m)?;
         }
         Ok(core)
@@ -587,10 +654,11 @@ impl OnPolicy for Ppo {
                 })
                 .collect();
         }
-        let mut pop = lockstep::gather(batch)?;
+        let pop = lockstep::gather(batch)?;
+        let set = batch[0].core.set;
         let lrs: Vec<f64> = batch.iter().map(|a| a.opt.lr()).collect();
         let mut cores: Vec<&mut Core> = batch.iter_mut().map(|a| &mut a.core).collect();
-        let losses = update(&cfg, &mut pop, &mut cores, &ros, &lrs);
+        let (pop, losses) = update_on(&cfg, pop, set, &mut cores, &ros, &lrs);
         lockstep::scatter(&pop, batch)?;
         losses?.into_iter().map(check_losses).collect()
     }

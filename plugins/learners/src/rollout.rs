@@ -71,8 +71,11 @@ impl Core {
             let o = &mut ro.obs[t * n * od..(t + 1) * n * od];
             o.copy_from_slice(envs.obs());
             self.norm.obs.update(o);
+            if let Some(l) = &self.set {
+                crate::onpolicy::tie_rows(&mut self.norm.obs, l);
+            }
             self.norm.obs.normalise(o, OBS_CLIP);
-            self.cpu_actor.forward(o, n, &mut mean);
+            self.actor_means(o, n, &mut mean);
             let base = t * n * ad;
             for j in 0..n * ad {
                 let y = snn::normal(&mut self.rng) as f32;
@@ -120,9 +123,18 @@ impl Core {
             return;
         }
         let Dims { od, m, .. } = self.dims;
-        let v = tch::no_grad(|| {
-            let x = snn::matrix(obs, rows.len(), od, self.device);
-            snn::to_vec(&self.ac.values(&x))
+        let v = tch::no_grad(|| match &self.set {
+            None => {
+                let x = snn::matrix(obs, rows.len(), od, self.device);
+                snn::to_vec(&self.ac.values(&x))
+            }
+            Some(l) => {
+                let mut ex = Vec::new();
+                l.expand(obs, rows.len(), &mut ex);
+                let k = rows.len() * l.gds;
+                let x = snn::matrix(&ex, k, l.input(), self.device);
+                l.values(&snn::to_vec(&self.ac.values(&x)), rows.len(), m)
+            }
         });
         for (j, &row) in rows.iter().enumerate() {
             for k in 0..m {
@@ -181,6 +193,7 @@ mod tests {
                 Activation::Tanh,
                 Some(0.0),
                 mecbench_sdk::Backend::Auto,
+                false,
             )
             .unwrap();
             let mut envs = VecEnv::new(&testutil::clock(3, truncates), 1, 1);

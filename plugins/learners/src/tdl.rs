@@ -616,7 +616,15 @@ impl OnPolicy for TdlState {
         if cfg.num_envs > cfg.steps_per_iter {
             return Err(invalid("tdl", "num_envs", "exceeds steps_per_iter"));
         }
-        Core::new("tdl", ctx, &cfg.hidden, cfg.activation, None, cfg.backend)
+        Core::new(
+            "tdl",
+            ctx,
+            &cfg.hidden,
+            cfg.activation,
+            None,
+            cfg.backend,
+            false,
+        )
     }
 
     fn optimiser(&self, core: &Core) -> Result<FlatAdam, PluginError> {

@@ -289,3 +289,83 @@ pub fn trained_twice_and_once_more<T>(train: impl Fn(u64) -> T, seed: u64) -> (T
     let c = train(seed + 1);
     (a, b, c)
 }
+
+/// A synthetic set task for the set policy (`policy: set`): `gds` GDs, each with a row of
+/// `GD_SET_ROW` features at the end of the observation (the `observation.gd_set` contract) after a head of
+/// 5 values; the action is one score per GD, then a speed and a share. A step's reward is
+/// (1 if the highest score is the GD with the largest first feature, else 0; minus the
+/// squared speed a_{N+1}): the first objective asks for the right GD, the second for a zero
+/// speed. Episodes of 8 steps; the features are redrawn every step from the reset's seed.
+pub struct SetPick {
+    gds: usize,
+    t: usize,
+    rng: mecbench_sdk::SimRng,
+    best: usize,
+}
+
+impl SetPick {
+    /// A task of `gds` GDs.
+    pub fn new(gds: usize) -> SetPick {
+        SetPick {
+            gds,
+            t: 0,
+            rng: mecbench_sdk::rng::stream_rng(0, "set-pick", 0),
+            best: 0,
+        }
+    }
+
+    /// Draws a new observation (and the GD to pick).
+    fn draw(&mut self, obs: &mut [f32]) {
+        use rand::Rng;
+        obs[..5]
+            .iter_mut()
+            .for_each(|x| *x = self.rng.random::<f32>());
+        obs[2] = self.t as f32 / 8.0;
+        let mut best = (f32::MIN, 0);
+        for i in 0..self.gds {
+            let row = &mut obs[5 + ROW * i..5 + ROW * (i + 1)];
+            row.iter_mut().for_each(|x| *x = self.rng.random::<f32>());
+            if row[0] > best.0 {
+                best = (row[0], i);
+            }
+        }
+        self.best = best.1;
+    }
+}
+
+impl MoEnv for SetPick {
+    fn obs_dim(&self) -> usize {
+        5 + ROW * self.gds
+    }
+    fn act_dim(&self) -> usize {
+        self.gds + 2
+    }
+    fn num_objectives(&self) -> usize {
+        2
+    }
+    fn reset(&mut self, seed: u64, obs: &mut [f32]) {
+        self.rng = mecbench_sdk::rng::stream_rng(seed, "set-pick", 0);
+        self.t = 0;
+        self.draw(obs);
+    }
+    fn step(&mut self, action: &[f32], obs: &mut [f32], reward: &mut [f64]) -> bool {
+        let n = self.gds;
+        let pick = (0..n).fold(0, |b, i| if action[i] > action[b] { i } else { b });
+        reward[0] = f64::from(u8::from(pick == self.best));
+        reward[1] = -f64::from(action[n] * action[n]);
+        self.t += 1;
+        self.draw(obs);
+        self.t >= 8
+    }
+    fn truncated(&self) -> bool {
+        false
+    }
+}
+
+/// The values per GD row of [`SetPick`] (the env's `observation.gd_set` rows).
+pub const ROW: usize = mecbench_sdk::env::GD_SET_ROW;
+
+/// Factory of [`SetPick`] with `gds` GDs.
+pub fn set_pick(gds: usize) -> EnvFactory {
+    Arc::new(move || Box::new(SetPick::new(gds)) as Box<dyn MoEnv>)
+}

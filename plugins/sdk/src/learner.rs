@@ -272,4 +272,11 @@ pub trait HeuristicPolicy: Send {
     /// The control for the current slot ([`UavMecEnv::slot`]), called once per slot. `rng` is
     /// the episode's policy stream, the only source of randomness allowed.
     fn control(&mut self, env: &UavMecEnv, rng: &mut SimRng) -> DirectControl;
+    /// The action for the current slot through the environment's regular action interface
+    /// ([`UavMecEnv::step`], as an agent's action is flown, whatever the environment's
+    /// `action` option says), instead of the direct control of [`HeuristicPolicy::control`],
+    /// which is then not called for that slot. `None` (the default): direct control.
+    fn action(&mut self, _env: &UavMecEnv) -> Option<[f64; 3]> {
+        None
+    }
 }

@@ -179,7 +179,7 @@ impl VecEnv {
 }
 
 /// The UAV-MEC simulator as a [`MoEnv`]: observation of env-model.md, action (theta, d, alpha)
-/// in [-1, 1]^3, reward (-D_t / D_ref, -E_t / E_ref) minus penalties. [`MoEnv::step`] panics
+/// in [-1, 1]^3 (under `action: gd-score` N scores, the speed and alpha), reward (-D_t / D_ref, -E_t / E_ref) minus penalties. [`MoEnv::step`] panics
 /// with the simulator's message when the scheduler returns an order that is not a permutation
 /// of its queue ([`StepError::BadOrder`](crate::env::StepError)).
 pub struct UavMecMoEnv {
@@ -201,7 +201,7 @@ impl MoEnv for UavMecMoEnv {
         self.env.obs_dim()
     }
     fn act_dim(&self) -> usize {
-        3
+        self.env.config().act_dim()
     }
     fn num_objectives(&self) -> usize {
         2
@@ -211,8 +211,15 @@ impl MoEnv for UavMecMoEnv {
         self.env.observe(obs);
     }
     fn step(&mut self, action: &[f32], obs: &mut [f32], reward: &mut [f64]) -> bool {
-        let a = [action[0] as f64, action[1] as f64, action[2] as f64];
-        match self.env.step(a) {
+        let out = if action.len() == 3 {
+            let a = [action[0] as f64, action[1] as f64, action[2] as f64];
+            self.env.step(a)
+        } else {
+            // `action: gd-score`: a score per GD, then the speed and alpha.
+            let a: Vec<f64> = action.iter().map(|&x| f64::from(x)).collect();
+            self.env.step_action(&a)
+        };
+        match out {
             Ok(out) => {
                 reward[0] = out.reward[0];
                 reward[1] = out.reward[1];

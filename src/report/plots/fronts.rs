@@ -1,5 +1,5 @@
-//! The Pareto fronts of every method on one chart: each seed's front, the framework's
-//! interpolated segments, the balanced policies.
+//! The Pareto fronts of every method, one panel per seed on shared axes: each seed's fronts,
+//! the framework's interpolated segments, the balanced policies.
 
 use super::style::*;
 use super::{DrawError, Figure, FigureKind, PlotError};
@@ -13,7 +13,33 @@ fn two_d(p: &[f64]) -> Option<(f64, f64)> {
     (p.len() >= 2 && p[0].is_finite() && p[1].is_finite()).then(|| (p[0], p[1]))
 }
 
-/// The fronts figure, or none when no record has a finite front point.
+/// The seeds that have a finite front point in some record of `gs`, in order: one panel each.
+fn seeds_with_points(gs: &[Group]) -> Vec<u64> {
+    let mut seeds: Vec<u64> = gs
+        .iter()
+        .flat_map(|g| g.records.iter())
+        .filter(|r| {
+            r.front.iter().any(|m| two_d(&m.objectives).is_some())
+                || r.interpolated_front
+                    .iter()
+                    .flatten()
+                    .any(|p| two_d(p).is_some())
+        })
+        .map(|r| r.seed)
+        .collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    seeds
+}
+
+/// Width and height of one seed's panel when there are several (px).
+const PANEL: (u32, u32) = (420, 380);
+/// Height of the figure's title strip above the panels (px).
+const TITLE_H: u32 = 40;
+
+/// The fronts figure, or none when no record has a finite front point: one panel per seed
+/// (small multiples in a grid of at most three columns), every panel on the same f1 and f2
+/// ranges, with one legend.
 pub(super) fn draw(suite: &Suite, gs: &[Group], uav: bool) -> Result<Option<Figure>, PlotError> {
     let (x_desc, y_desc, y_scale) = cost_axes(uav);
     let mut xs = Vec::new();
@@ -35,28 +61,50 @@ pub(super) fn draw(suite: &Suite, gs: &[Group], uav: bool) -> Result<Option<Figu
     let (Some(xr), Some(yr)) = (span(xs), span(ys)) else {
         return Ok(None);
     };
-    let size = (1000, legend_height(620, gs.len() + 2));
+    let seeds = seeds_with_points(gs);
+    let n = seeds.len().max(1);
+    let cols = n.min(3);
+    let rows = n.div_ceil(cols);
+    // One seed keeps the single chart's size; several get a grid of panels.
+    let plot_size = if n == 1 {
+        (1000 - LEGEND_W, 620 - TITLE_H)
+    } else {
+        (PANEL.0 * cols as u32, PANEL.1 * rows as u32)
+    };
+    let size = (
+        plot_size.0 + LEGEND_W,
+        legend_height(plot_size.1 + TITLE_H, gs.len() + 2),
+    );
+    let title = format!("Pareto fronts: {}", suite.name);
     let (svg, panels) = render(FigureKind::Fronts, size, |root| {
         let (plot, side) = root.split_horizontally(size.0 - LEGEND_W);
-        let mut ch = chart(
-            &plot,
-            Some(&format!("Pareto fronts: {}", suite.name)),
-            xr,
-            yr,
-            &x_desc,
-            &y_desc,
-        )?;
+        let plot = plot.titled(&title, (FONT, 22).into_font().color(&INK))?;
+        let areas = plot.split_evenly((rows, cols));
+        let mut rects = Vec::with_capacity(seeds.len());
+        for (seed, area) in seeds.iter().zip(&areas) {
+            let mut ch = chart(
+                area,
+                Some(&format!("seed {seed}")),
+                xr.clone(),
+                yr.clone(),
+                &x_desc,
+                &y_desc,
+            )?;
+            for g in gs {
+                let greedy = !g.is_framework();
+                for r in g.records.iter().filter(|r| r.seed == *seed) {
+                    draw_record(&mut ch, r, g.color, greedy, y_scale)?;
+                }
+            }
+            rects.push(pixel_rect(ch.plotting_area()));
+        }
         let mut entries = Vec::new();
         for g in gs {
-            let greedy = !g.is_framework();
-            for r in &g.records {
-                draw_record(&mut ch, r, g.color, greedy, y_scale)?;
-            }
             if g.records.iter().any(|r| !r.front.is_empty()) {
-                let sw = if greedy {
-                    Swatch::Triangle
-                } else {
+                let sw = if g.is_framework() {
                     Swatch::Dot
+                } else {
+                    Swatch::Triangle
                 };
                 entries.push((g.name.to_string(), g.color, sw));
             }
@@ -69,16 +117,17 @@ pub(super) fn draw(suite: &Suite, gs: &[Group], uav: bool) -> Result<Option<Figu
             entries.push(("balanced policy".into(), INK, Swatch::Ring));
         }
         legend(&side, "method", &entries)?;
-        Ok(vec![pixel_rect(ch.plotting_area())])
+        Ok(rects)
     })?;
     Ok(Some(Figure {
         name: FigureKind::Fronts.name(),
         title: "Pareto fronts".into(),
-        caption: "Every seed's external Pareto archive (EP, dots) with its interpolated front \
-                  (lines, one per k-means cluster) for the framework methods, and the single \
-                  (f1, f2) point of each greedy method (triangles; a greedy front, one point per listed \
-                  trajectory value, is a line of triangles joined in the order of the values); \
-                  rings mark the balanced policies. Lower-left is better on both objectives."
+        caption: "One panel per seed, all on the same f1 and f2 ranges: each method's external \
+                  Pareto archive (EP, dots) with its interpolated front (lines, one per k-means \
+                  cluster) for the framework methods, and the single (f1, f2) point of each \
+                  greedy method (triangles; a heuristic front, one point per listed value, is a \
+                  line of triangles joined in the order of the values); rings mark the balanced \
+                  policies. Lower-left is better on both objectives."
             .into(),
         svg,
         panels,

@@ -1,7 +1,7 @@
 //! The report's figures, drawn with `plotters` as SVG from a results directory's records: the
-//! Pareto fronts of all methods on one chart, the framework's convergence curves, the learners'
-//! training curves, bars of the balanced policies and the greedy baselines, and each method's
-//! trajectory over the map. Each figure records where its plot panels lie, so that a browser
+//! Pareto fronts of all methods (one panel per seed), the framework's convergence curves, the
+//! learners' training curves, bars of the balanced policies and the greedy baselines, and each
+//! method's trajectory over the map. Each figure records where its plot panels lie, so that a browser
 //! can check that data was drawn inside them (see [`super::html`]).
 //!
 //! A figure is made only when some record has the data it shows (no empty frames): a suite of

@@ -111,6 +111,40 @@ pub enum Preset {
     /// `learnable` with `action: gd-speed`: a1 picks the next GD, a2 the speed (docs/design.md,
     /// "Learned fronts that reach the fast end", the action lever).
     LearnableGd,
+    /// `learnable` with an uneven load, [`Uneven::PRESET`]: `load: {hot: 3, hot_prob: 0.8,
+    /// cold_prob: 0.2, moving: true}` (env-model.md section 4).
+    Uneven,
+}
+
+/// The uneven load of `load` (env-model.md section 4): `hot` of the N GDs generate a task in a
+/// slot with probability `hot_prob`, the others with `cold_prob`, in place of the paper's
+/// `arrival_prob` for every GD. Which GDs are hot is drawn from the environment's own stream
+/// `gd-load` (of the episode seed at every reset with `moving: true`, else of the map seed,
+/// once with the map); the other streams' draws are unchanged.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Uneven {
+    /// How many GDs are hot (at most `gds`).
+    pub hot: usize,
+    /// A hot GD's probability of generating a task in a slot.
+    #[serde(deserialize_with = "validate::probability")]
+    pub hot_prob: f64,
+    /// Every other GD's probability of generating a task in a slot.
+    #[serde(deserialize_with = "validate::probability")]
+    pub cold_prob: f64,
+    /// Redraw the hot GDs at every reset (episode) when true; else draw them once, with the map.
+    #[serde(default)]
+    pub moving: bool,
+}
+
+impl Uneven {
+    /// The load of `preset: uneven`: 3 hot GDs at 0.8, the others at 0.2, redrawn every episode.
+    pub const PRESET: Uneven = Uneven {
+        hot: 3,
+        hot_prob: 0.8,
+        cold_prob: 0.2,
+        moving: true,
+    };
 }
 
 /// Which environment a suite runs.
@@ -293,15 +327,15 @@ pub struct EnvConfig {
     /// Speed of light c (m/s).
     #[serde(deserialize_with = "validate::positive")]
     pub speed_of_light_mps: f64,
-    /// How the action's first two components move the UAV (from `preset` if absent).
+    /// How the action's first components move the UAV (from `preset` if absent).
     pub action: Option<ActionMode>,
     /// How `action: gd-speed` ranks the GDs a1 picks from (`oldest` if absent). Only written
     /// out (and resolved) under `gd-speed`, so that the other actions' configurations, and the
     /// cell hashes made from them, stay as they were.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gd_rank: Option<GdRank>,
-    /// When `action: gd-speed`'s a1 picks a new GD (`on-arrival` if absent). Written out only
-    /// under `gd-speed`, as `gd_rank`.
+    /// When `action: gd-speed`'s a1 (or `gd-score`'s scores) picks a new GD (`on-arrival` if
+    /// absent). Written out only under `gd-speed` and `gd-score`, as `gd_rank`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gd_pick: Option<GdPick>,
     /// What a move that would leave the area does (from `preset` if absent).
@@ -312,6 +346,11 @@ pub struct EnvConfig {
     pub min_speed: Option<MinSpeed>,
     /// Extra and rescaled observation features (each from `preset` if absent).
     pub observation: ObservationOptions,
+    /// An uneven load in place of `arrival_prob` for every GD ([`Uneven`]; from `preset` if
+    /// absent, and then none but under `preset: uneven`). Written out only when in force, so
+    /// that the uniform load's configurations and cell hashes stay as they were.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub load: Option<Uneven>,
 }
 
 impl Default for EnvConfig {
@@ -366,6 +405,7 @@ impl Default for EnvConfig {
             alpha: None,
             min_speed: None,
             observation: ObservationOptions::default(),
+            load: None,
         }
     }
 }
@@ -382,7 +422,7 @@ impl EnvConfig {
         c.action = Some(self.action_mode());
         let gd = self.action_mode() == ActionMode::GdSpeed;
         c.gd_rank = gd.then(|| self.gd_rank_mode());
-        c.gd_pick = gd.then(|| self.gd_pick_mode());
+        c.gd_pick = self.action_mode().picks_gd().then(|| self.gd_pick_mode());
         c.boundary = Some(self.boundary_mode());
         c.alpha = Some(self.alpha_mode());
         c.min_speed = Some(self.min_speed_mode());
@@ -391,7 +431,9 @@ impl EnvConfig {
             nearest_gd: Some(self.observes_nearest_gd()),
             bits_scale_bits: Some(self.bits_scale_bits()),
             bits: Some(self.bits_feature()),
+            gd_set: self.observes_gd_set().then_some(true),
         };
+        c.load = self.load_mode();
         c
     }
 
@@ -400,6 +442,36 @@ impl EnvConfig {
     /// [`MAX_SLOT_S`]). The message names the field.
     pub fn check(&self) -> Result<(), (String, String)> {
         check_limits(self)?;
+        if self.action_mode() == ActionMode::GdScore && self.gd_rank.is_some() {
+            return Err((
+                "gd_rank".into(),
+                "has no meaning under `action: gd-score` (the scores a_1..a_N pick the GD, \
+                 highest first): leave it out, or use `action: gd-speed`"
+                    .into(),
+            ));
+        }
+        if let Some(l) = self.load_mode() {
+            if l.hot > self.gds {
+                return Err((
+                    "load.hot".into(),
+                    format!(
+                        "{} hot GDs are more than the {} GDs (`gds`)",
+                        l.hot, self.gds
+                    ),
+                ));
+            }
+            for (k, p) in [
+                ("load.hot_prob", l.hot_prob),
+                ("load.cold_prob", l.cold_prob),
+            ] {
+                if !(0.0..=1.0).contains(&p) {
+                    return Err((
+                        k.into(),
+                        format!("must be a probability in [0, 1], got {p}"),
+                    ));
+                }
+            }
+        }
         if self.action_mode() == ActionMode::GdSpeed
             && self.gd_rank_mode() == GdRank::Tour
             && self.gds > crate::geometry::MAX_TOUR_GDS
@@ -460,10 +532,25 @@ impl EnvConfig {
 
     /// Number of observation values: 5 + 2N, plus 2N with the GD positions
     /// (`observe_gd_positions` or `observation.gd_positions`), plus 4 with
-    /// `observation.nearest_gd`.
+    /// `observation.nearest_gd`, plus 6N with `observation.gd_set` (the last 6N values).
     pub fn obs_dim(&self) -> usize {
         5 + if self.observes_gd_positions() { 4 } else { 2 } * self.gds
             + if self.observes_nearest_gd() { 4 } else { 0 }
+            + if self.observes_gd_set() {
+                crate::env::GD_SET_ROW * self.gds
+            } else {
+                0
+            }
+    }
+
+    /// Number of action values: N + 2 under `action: gd-score` (a score per GD, the speed,
+    /// alpha), else 3 (1 for `kind: pendulum`).
+    pub fn act_dim(&self) -> usize {
+        match self.kind {
+            EnvKind::Pendulum => 1,
+            EnvKind::UavMec if self.action_mode() == ActionMode::GdScore => self.gds + 2,
+            EnvKind::UavMec => 3,
+        }
     }
 }
 
@@ -482,6 +569,19 @@ pub enum ActionMode {
     /// `gd_rank`; a2 the speed in [v_min, v_max], v_min the floor of `min_speed`; the UAV flies
     /// straight at the GD and stops over it (module `gd_action`, env-model.md section 4).
     GdSpeed,
+    /// N + 2 components: a_1..a_N one score per GD, the target the candidate (as `gd-speed`'s)
+    /// with the highest score (NaN reads as -infinity, ties by the lowest GD index, scores not
+    /// clipped); a_{N+1} the speed and a_{N+2} alpha, as `gd-speed`'s a2 and a3; the move as
+    /// `gd-speed`'s (module `gd_action`, env-model.md section 4).
+    GdScore,
+}
+
+impl ActionMode {
+    /// True for the actions that fly to a picked GD (`gd-speed`, `gd-score`), which `gd_pick`
+    /// applies to.
+    pub fn picks_gd(self) -> bool {
+        matches!(self, ActionMode::GdSpeed | ActionMode::GdScore)
+    }
 }
 
 /// What happens to a move that would leave the area.
@@ -548,10 +648,27 @@ pub struct ObservationOptions {
     pub bits_scale_bits: Option<f64>,
     /// `clip` (the paper's) or `log`.
     pub bits: Option<BitsFeature>,
+    /// Append one row of 6 values per GD, in GD order, as the last 6N values of the observation
+    /// (after everything else): (x_i - x) / x_max, (y_i - y) / y_max, the head task's age
+    /// feature, the buffered-bits feature (both as in the base observation), 1 if GD i lies
+    /// in the coverage disc (else 0), and 1 if GD i is the current target of `gd-speed` or
+    /// `gd-score` (the last slot's, which `on-arrival` keeps while it is a candidate; else 0).
+    /// False when absent; written out only when true.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gd_set: Option<bool>,
 }
 
+/// An optional finite number > 0: absent or `null` (as a results folder's
+/// `suite.resolved.yaml` writes a method's own `env:` field left out) is `None`.
 fn positive_opt<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
-    validate::positive(d).map(Some)
+    /// [`validate::positive`] on the value, when there is one.
+    struct Positive(f64);
+    impl<'de> Deserialize<'de> for Positive {
+        fn deserialize<D2: serde::Deserializer<'de>>(d: D2) -> Result<Self, D2::Error> {
+            validate::positive(d).map(Positive)
+        }
+    }
+    Ok(Option::<Positive>::deserialize(d)?.map(|p| p.0))
 }
 
 /// The departures from the paper a preset sets when the suite leaves them out.
@@ -573,12 +690,14 @@ pub struct Departures {
     pub bits_scale_bits: f64,
     /// See [`ObservationOptions::bits`].
     pub bits: BitsFeature,
+    /// See [`EnvConfig::load`].
+    pub load: Option<Uneven>,
 }
 
 impl Departures {
     /// The preset's values: none for `paper`; for `learnable` the departures of
     /// docs/design.md, "Why the learners stall on UAV-MEC (measured)"; `learnable-gd` is
-    /// `learnable` with `action: gd-speed`.
+    /// `learnable` with `action: gd-speed`; `uneven` is `learnable` with [`Uneven::PRESET`].
     pub fn of(preset: Preset) -> Departures {
         match preset {
             Preset::Paper => Departures {
@@ -590,6 +709,7 @@ impl Departures {
                 nearest_gd: false,
                 bits_scale_bits: 20e6,
                 bits: BitsFeature::Clip,
+                load: None,
             },
             Preset::Learnable => Departures {
                 action: ActionMode::Velocity,
@@ -600,9 +720,14 @@ impl Departures {
                 nearest_gd: true,
                 bits_scale_bits: 5e6,
                 bits: BitsFeature::Log,
+                load: None,
             },
             Preset::LearnableGd => Departures {
                 action: ActionMode::GdSpeed,
+                ..Departures::of(Preset::Learnable)
+            },
+            Preset::Uneven => Departures {
+                load: Some(Uneven::PRESET),
                 ..Departures::of(Preset::Learnable)
             },
         }
@@ -671,6 +796,17 @@ impl EnvConfig {
     /// How the buffered bits are scaled.
     pub fn bits_feature(&self) -> BitsFeature {
         self.observation.bits.unwrap_or(self.departures().bits)
+    }
+
+    /// True when the observation ends with the 6N values of `observation.gd_set`.
+    pub fn observes_gd_set(&self) -> bool {
+        self.observation.gd_set.unwrap_or(false)
+    }
+
+    /// The uneven load in force (`load`, else the preset's; `None`: the paper's uniform
+    /// `arrival_prob`).
+    pub fn load_mode(&self) -> Option<Uneven> {
+        self.load.or(self.departures().load)
     }
 }
 
@@ -797,6 +933,14 @@ gd_rank: nearest",
         );
         assert!(parse("observation: {nearest: true}").is_err());
         assert!(parse("observation: {bits_scale_bits: 0}").is_err());
+        // `null`, as suite.resolved.yaml writes a method's field left out, is absent.
+        assert_eq!(
+            parse("observation: {bits_scale_bits: null}")
+                .expect("parses")
+                .observation
+                .bits_scale_bits,
+            None
+        );
         assert!(parse("observation: {bits_scale_bits: -5.0e6}").is_err());
         assert!(parse("preset: learnabel").is_err());
         let c = parse("observe_gd_positions: true\nobservation: {gd_positions: false}")

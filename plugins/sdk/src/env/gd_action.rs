@@ -24,6 +24,13 @@
 //!
 //! The move then goes through the boundary rule as any other (a straight line between two
 //! points of the area never leaves it, so it is never cut).
+//!
+//! `action: gd-score` is the same action with another target rule ([`by_score`]): its N + 2
+//! components are one score per GD, then the speed and alpha (gd-speed's a2 and a3). The target
+//! is the candidate with the highest score (NaN reads as -infinity, ties by the lowest GD
+//! index; the scores are compared as given, not clipped to [-1, 1], since clipping would only
+//! add ties), picked when [`GdPick`] says, as under gd-speed; the candidates, the speed, the
+//! move and the centre fallback are gd-speed's, by the same code.
 
 use crate::geometry::Position;
 use serde::{Deserialize, Serialize};
@@ -71,10 +78,45 @@ pub(super) fn target(
     a1: f64,
     tour_pos: &[usize],
 ) -> Option<usize> {
+    target_with(cands, current, mode, |c| {
+        pick(c, rank, a1, Tour::after(tour_pos, current))
+    })
+}
+
+/// The target of this slot under `gd_pick` `mode`: `current` when `mode` is `on-arrival` and
+/// `current` is among `cands`, else `choose(cands)`. The rule both GD actions share.
+pub(super) fn target_with(
+    cands: &mut [Candidate],
+    current: Option<usize>,
+    mode: GdPick,
+    choose: impl FnOnce(&mut [Candidate]) -> Option<usize>,
+) -> Option<usize> {
     match current {
         Some(i) if mode == GdPick::OnArrival && cands.iter().any(|c| c.2 == i) => Some(i),
-        _ => pick(cands, rank, a1, Tour::after(tour_pos, current)),
+        _ => choose(cands),
     }
+}
+
+/// The candidate of `action: gd-score`: the GD index of `cands` whose score `scores[i]` is the
+/// highest, NaN read as -infinity, ties (and all NaN) by the lowest GD index; `None` for no
+/// candidate. A GD index past `scores` reads as NaN.
+pub(super) fn by_score(cands: &[(f64, f64, usize)], scores: &[f64]) -> Option<usize> {
+    let key = |i: usize| match scores.get(i) {
+        Some(s) if !s.is_nan() => *s,
+        _ => f64::NEG_INFINITY,
+    };
+    let mut best: Option<(f64, usize)> = None;
+    for &(_, _, i) in cands {
+        let s = key(i);
+        let better = match best {
+            None => true,
+            Some((bs, bi)) => s > bs || (s == bs && i < bi),
+        };
+        if better {
+            best = Some((s, i));
+        }
+    }
+    best.map(|(_, i)| i)
 }
 
 /// What [`GdRank::Tour`] ranks by: every GD's place in the closed tour and the place counted
@@ -233,6 +275,43 @@ mod tests {
         let mut v: Vec<Candidate> = [1, 4].iter().map(|&i| c(i)).collect();
         let t = target(&mut v, Some(0), GdPick::OnArrival, GdRank::Tour, -1.0, &pos);
         assert_eq!(t, Some(4));
+    }
+
+    #[test]
+    fn score_picks_the_argmax() {
+        // Candidates GDs 4, 1, 7 (in any order); scores of GDs 0..8.
+        let cands: Vec<Candidate> = vec![(3.0, 200.0, 4), (5.0, 120.0, 1), (1.0, 400.0, 7)];
+        let mut s = [0.0; 8];
+        s[4] = 0.2;
+        s[1] = -0.5;
+        s[7] = 0.9;
+        // GD 0's score 5 is ignored: GD 0 is no candidate.
+        s[0] = 5.0;
+        assert_eq!(by_score(&cands, &s), Some(7));
+        // Not clipped: 3 beats 2 (both would clip to 1).
+        s[1] = 3.0;
+        s[7] = 2.0;
+        assert_eq!(by_score(&cands, &s), Some(1));
+        // Ties go to the lowest GD index, whatever the candidates' order.
+        s[4] = 3.0;
+        assert_eq!(by_score(&cands, &s), Some(1));
+        let rev: Vec<Candidate> = cands.iter().rev().copied().collect();
+        assert_eq!(by_score(&rev, &s), Some(1));
+        // NaN reads as -infinity: any number beats it, and all NaN is a tie (lowest index).
+        let mut n = [f64::NAN; 8];
+        assert_eq!(by_score(&cands, &n), Some(1));
+        n[7] = -1e300;
+        assert_eq!(by_score(&cands, &n), Some(7));
+        n[4] = f64::NEG_INFINITY;
+        assert_eq!(by_score(&cands, &n), Some(7));
+        assert_eq!(by_score(&[], &n), None);
+        // `on-arrival` keeps a target still among the candidates, whatever the scores say;
+        // `every-slot` takes the argmax; a target no longer a candidate is replaced.
+        let t = |cur, mode| target_with(&mut cands.clone(), cur, mode, |c| by_score(c, &s));
+        assert_eq!(t(Some(7), GdPick::OnArrival), Some(7));
+        assert_eq!(t(Some(7), GdPick::EverySlot), Some(1));
+        assert_eq!(t(Some(2), GdPick::OnArrival), Some(1));
+        assert_eq!(t(None, GdPick::OnArrival), Some(1));
     }
 
     #[test]

@@ -9,10 +9,14 @@ mod sim;
 
 pub use config::{
     ActionMode, AlphaMode, BitsFeature, BoundaryMode, Departures, EnvConfig, EnvKind, MinSpeed,
-    ObservationOptions, Preset, Propagation, UniformRange,
+    ObservationOptions, Preset, Propagation, Uneven, UniformRange,
 };
 pub use config::{MAX_ALTITUDE_M, MAX_AREA_SIDE_M, MAX_GDS, MAX_SLOTS, MAX_SLOT_S, MAX_SPEED_MPS};
 pub use feasible::{feasible_box, max_episode_energy_j};
+
+/// Values per GD row of `observation.gd_set` (the observation's last `GD_SET_ROW x N` values):
+/// relative x, relative y, head task age, bits, in the coverage disc, the current target.
+pub const GD_SET_ROW: usize = 6;
 pub use gd_action::{GdPick, GdRank};
 pub use sim::{DirectControl, EpisodeStats, SlotOutcome, StepError, UavMecEnv};
 

@@ -3,7 +3,9 @@
 use super::buffers::{BufferedTask, GdBuffers};
 use super::gd_action;
 use super::physics::Physics;
-use super::{ActionMode, AlphaMode, BitsFeature, BoundaryMode, EnvConfig, GdRank, MinSpeed};
+use super::{
+    ActionMode, AlphaMode, BitsFeature, BoundaryMode, EnvConfig, GdRank, MinSpeed, Uneven,
+};
 use crate::geometry::{self, pos, Position};
 use crate::rng::{stream_rng, SimRng};
 use crate::scheduler::{is_permutation, QueuedTask, Scheduler};
@@ -33,6 +35,14 @@ pub enum StepError {
     /// `step` after the last slot.
     #[error("the episode is over: reset the environment first")]
     EpisodeOver,
+    /// An action whose length is not the configuration's [`EnvConfig::act_dim`].
+    #[error("the action has {got} values, the environment takes {expected} (`act_dim`)")]
+    ActionLength {
+        /// The length the environment takes.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
 }
 
 /// What one slot cost.
@@ -101,6 +111,27 @@ struct Running {
     generated_s: f64,
 }
 
+/// Draws the hot GDs of `load` from the stream `gd-load` of `seed` (a partial Fisher-Yates
+/// shuffle of 0..n: `hot` draws, the k-th uniform over the n - k places left) into `hot` (sorted)
+/// and sets every GD's arrival probability in `prob`.
+fn draw_load(prob: &mut Vec<f64>, hot: &mut Vec<usize>, n: usize, load: &Uneven, seed: u64) {
+    let mut rng = stream_rng(seed, "gd-load", 0);
+    let mut idx: Vec<usize> = (0..n).collect();
+    let k = load.hot.min(n);
+    for j in 0..k {
+        let r = rng.random_range(j..n);
+        idx.swap(j, r);
+    }
+    hot.clear();
+    hot.extend_from_slice(&idx[..k]);
+    hot.sort_unstable();
+    prob.clear();
+    prob.resize(n, load.cold_prob);
+    for &i in hot.iter() {
+        prob[i] = load.hot_prob;
+    }
+}
+
 /// The UAV-MEC simulator: one UAV with an edge server over N GDs (env-model.md).
 ///
 /// The GD map is fixed by the map seed given to [`UavMecEnv::new`]; [`UavMecEnv::reset`] starts
@@ -139,6 +170,11 @@ pub struct UavMecEnv {
     /// `tour_pos[i]`: GD i's place in the episode's closed tour, for `gd_rank: tour` (built at
     /// each reset from the UAV's start; empty under the other ranks).
     tour_pos: Vec<usize>,
+    /// `gd_prob[i]`: GD i's arrival probability under `load` (empty under the uniform load,
+    /// which reads `arrival_prob`).
+    gd_prob: Vec<f64>,
+    /// The hot GDs of `load`, in index order (empty under the uniform load).
+    hot: Vec<usize>,
     // scratch, reused every slot
     order: Vec<usize>,
     started: Vec<bool>,
@@ -167,7 +203,13 @@ impl UavMecEnv {
             MinSpeed::Zero => 0.0,
             MinSpeed::Endurance => phys.max_endurance_speed(cfg.max_speed_mps) * cfg.slot_s,
         };
+        let (mut gd_prob, mut hot) = (Vec::new(), Vec::new());
+        if let Some(l) = cfg.load_mode().filter(|l| !l.moving) {
+            draw_load(&mut gd_prob, &mut hot, n, &l, map_seed);
+        }
         UavMecEnv {
+            gd_prob,
+            hot,
             phys: Arc::new(phys),
             min_move_m,
             last_heading: 0.0,
@@ -238,6 +280,15 @@ impl UavMecEnv {
                 self.tour_pos[i] = k;
             }
         }
+        if let Some(l) = self.cfg.load_mode().filter(|l| l.moving) {
+            draw_load(
+                &mut self.gd_prob,
+                &mut self.hot,
+                self.gd_pos.len(),
+                &l,
+                episode_seed,
+            );
+        }
         self.slot = 0;
         self.gds.clear();
         self.queue.clear();
@@ -291,6 +342,21 @@ impl UavMecEnv {
     /// The UAV's positions at the start of every slot and after the last (when recording).
     pub fn path(&self) -> &[Position] {
         &self.path
+    }
+
+    /// GD `i`'s probability of generating a task in a slot: `arrival_prob`, or under `load`
+    /// its hot or cold probability (of the episode in progress with `moving: true`).
+    pub fn arrival_prob_of(&self, i: usize) -> f64 {
+        self.gd_prob
+            .get(i)
+            .copied()
+            .unwrap_or(self.cfg.arrival_prob)
+    }
+
+    /// The hot GDs of `load`, in index order: drawn with the map, or with `moving: true` at
+    /// each [`reset`](Self::reset) (empty before the first one, and under the uniform load).
+    pub fn hot_gds(&self) -> &[usize] {
+        &self.hot
     }
 
     /// Number of tasks waiting in GD `i`'s buffer.
@@ -392,6 +458,28 @@ impl UavMecEnv {
             for (o, v) in out[next..next + 4].iter_mut().zip(f) {
                 *o = v as f32;
             }
+            next += 4;
+        }
+        if c.observes_gd_set() {
+            // The last 6N values: one row per GD, the age and bits copied from the base block.
+            let r = self.phys.coverage_radius_m;
+            let (base, rows) = out.split_at_mut(next);
+            for (i, (row, p)) in rows[..super::GD_SET_ROW * n]
+                .chunks_exact_mut(super::GD_SET_ROW)
+                .zip(self.gd_pos.iter())
+                .enumerate()
+            {
+                row[0] = ((p[0] - self.uav[0]) / c.area_m[0]) as f32;
+                row[1] = ((p[1] - self.uav[1]) / c.area_m[1]) as f32;
+                row[2] = base[5 + 2 * i];
+                row[3] = base[6 + 2 * i];
+                row[4] = if geometry::distance(&self.uav, p) <= r {
+                    1.0
+                } else {
+                    0.0
+                };
+                row[5] = if self.gd_target == Some(i) { 1.0 } else { 0.0 };
+            }
         }
     }
 
@@ -418,8 +506,42 @@ impl UavMecEnv {
     /// flies toward the GD a1 picks at the speed of a2 (module `gd_action`); with `alpha: single-nearest`
     /// the nearest eligible GD uploads alone (env-model.md section 4). Fails with
     /// [`StepError::BadOrder`] when the scheduler's order is not a permutation of the queue (in
-    /// this slot, or with `drain` in the drain after the last slot).
+    /// this slot, or with `drain` in the drain after the last slot). Under `action: gd-score`
+    /// this is [`step_action`](Self::step_action) with the 3 values (so it takes N = 1 GD only,
+    /// and fails with [`StepError::ActionLength`] otherwise).
     pub fn step(&mut self, action: [f64; 3]) -> Result<SlotOutcome, StepError> {
+        if self.cfg.action_mode() == ActionMode::GdScore {
+            return self.step_action(&action);
+        }
+        self.step_with(action, None)
+    }
+
+    /// Runs one slot under an action of [`EnvConfig::act_dim`] values: under `action: gd-score`
+    /// a_1..a_N the GDs' scores, a_{N+1} the speed, a_{N+2} alpha (module `gd_action`); under
+    /// the other actions the 3 values of [`step`](Self::step). Fails with
+    /// [`StepError::ActionLength`] on another length, else as `step`.
+    pub fn step_action(&mut self, action: &[f64]) -> Result<SlotOutcome, StepError> {
+        let expected = self.cfg.act_dim();
+        if action.len() != expected {
+            return Err(StepError::ActionLength {
+                expected,
+                got: action.len(),
+            });
+        }
+        if self.cfg.action_mode() != ActionMode::GdScore {
+            return self.step_with([action[0], action[1], action[2]], None);
+        }
+        let n = self.gd_pos.len();
+        // (unused, speed, alpha): the layout gd-speed's path reads.
+        self.step_with([0.0, action[n], action[n + 1]], Some(&action[..n]))
+    }
+
+    /// [`step`](Self::step), with `scores` the GDs' scores under `action: gd-score`.
+    fn step_with(
+        &mut self,
+        action: [f64; 3],
+        scores: Option<&[f64]>,
+    ) -> Result<SlotOutcome, StepError> {
         if self.is_done() {
             return Err(StepError::EpisodeOver);
         }
@@ -432,10 +554,11 @@ impl UavMecEnv {
                 d_max * (a[1] + 1.0) / 2.0,
             ),
             ActionMode::Velocity => (a[1].atan2(a[0]), d_max * a[0].hypot(a[1]).min(1.0)),
-            ActionMode::GdSpeed => self.gd_speed_move(a),
+            ActionMode::GdSpeed | ActionMode::GdScore => self.gd_speed_move(a, scores),
         };
-        // `gd-speed` keeps the floor by its speed range; its stop over a GD is not stretched.
-        let (heading, distance) = if distance < self.min_move_m && mode != ActionMode::GdSpeed {
+        // `gd-speed` (and `gd-score`) keeps the floor by its speed range; its stop over a GD is
+        // not stretched.
+        let (heading, distance) = if distance < self.min_move_m && !mode.picks_gd() {
             let h = if distance > 0.0 || self.cfg.action_mode() == ActionMode::Polar {
                 heading
             } else {
@@ -486,8 +609,9 @@ impl UavMecEnv {
 
     /// The move (heading, distance) of `action: gd-speed` (module `gd_action`): toward the GD
     /// that a1 picks (or picked) among those with work outside the coverage disc, at the speed
-    /// of a2.
-    fn gd_speed_move(&mut self, a: [f64; 3]) -> (f64, f64) {
+    /// of a2. With `scores` (`action: gd-score`) the pick is the candidate of the highest score
+    /// instead of a1's rank; all else is the same.
+    fn gd_speed_move(&mut self, a: [f64; 3], scores: Option<&[f64]>) -> (f64, f64) {
         let r = self.phys.coverage_radius_m;
         self.eligible.clear();
         for i in 0..self.gds.gds() {
@@ -500,14 +624,19 @@ impl UavMecEnv {
         }
         let area = self.cfg.area_m;
         let (mode, rank) = (self.cfg.gd_pick_mode(), self.cfg.gd_rank_mode());
-        self.gd_target = gd_action::target(
-            &mut self.eligible,
-            self.gd_target,
-            mode,
-            rank,
-            a[0],
-            &self.tour_pos,
-        );
+        self.gd_target = match scores {
+            None => gd_action::target(
+                &mut self.eligible,
+                self.gd_target,
+                mode,
+                rank,
+                a[0],
+                &self.tour_pos,
+            ),
+            Some(s) => gd_action::target_with(&mut self.eligible, self.gd_target, mode, |c| {
+                gd_action::by_score(c, s)
+            }),
+        };
         let to = self
             .gd_target
             .map_or(pos(area[0] / 2.0, area[1] / 2.0), |i| self.gd_pos[i]);
@@ -555,8 +684,12 @@ impl UavMecEnv {
         let (b_min, b_max) = (c.task_bits.min, c.task_bits.max);
         let (mu_min, mu_max) = (c.cycles_per_bit.min, c.cycles_per_bit.max);
         let (rng, gds) = (&mut self.arrivals_rng, &mut self.gds);
+        // Under `load`, GD i's own probability; the uniform load reads `p` (the same one draw
+        // per GD either way, so the stream's sequence does not depend on the load).
+        let probs = self.gd_prob.as_slice();
         let mut arrived = 0;
         for i in 0..gds.gds() {
+            let p = if probs.is_empty() { p } else { probs[i] };
             if rng.random::<f64>() < p {
                 let bits = b_min + rng.random::<f64>() * (b_max - b_min);
                 let mu = mu_min + rng.random::<f64>() * (mu_max - mu_min);
@@ -858,6 +991,10 @@ impl UavMecEnv {
 #[cfg(test)]
 #[path = "gd_action_tests.rs"]
 mod gd_action_tests;
+
+#[cfg(test)]
+#[path = "route_tests.rs"]
+mod route_tests;
 
 #[cfg(test)]
 mod tests {
@@ -1597,6 +1734,7 @@ mod tests {
                 bits_scale_bits: Some(5e6),
                 bits: Some(BitsFeature::Log),
                 gd_positions: None,
+                gd_set: None,
             },
             ..EnvConfig::default()
         };
