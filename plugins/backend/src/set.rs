@@ -27,6 +27,47 @@
 
 use crate::{AcDims, AcGrads, AcOutputs, ActorCritics, AdamStep};
 
+/// Why an observation and an action cannot hold a [`SetLayout`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SetLayoutError {
+    /// The action has no room for a score before its `extra` global values.
+    NoScores {
+        /// The action's length.
+        ad: usize,
+        /// The global actions after the scores.
+        extra: usize,
+    },
+    /// The observation is too short to end in `gds` rows of `row` after `head` values.
+    NoRows {
+        /// The observation's length.
+        od: usize,
+        /// The GDs the action scores.
+        gds: usize,
+        /// Values per row.
+        row: usize,
+        /// The leading global values.
+        head: usize,
+    },
+}
+
+impl std::fmt::Display for SetLayoutError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            SetLayoutError::NoScores { ad, extra } => write!(
+                f,
+                "an action of {ad} values holds no GD score (it needs N scores then {extra} more)"
+            ),
+            SetLayoutError::NoRows { od, gds, row, head } => write!(
+                f,
+                "an observation of {od} values cannot end in {gds} GD rows of {row} after {head} \
+                 global values (it needs observation.gd_set: true with action: gd-score)"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for SetLayoutError {}
+
 /// Where the GD rows and the global features lie in an observation, and how many actions
 /// follow the scores.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -45,7 +86,7 @@ pub struct SetLayout {
 
 impl SetLayout {
     /// The layout of an observation of `od` values and an action of `ad` = N + `extra` values,
-    /// with rows of `row` features at the end and `head` global values at the start; an error
+    /// with rows of `row` features at the end and `head` global values at the start; the error
     /// says why they cannot hold it.
     pub fn new(
         od: usize,
@@ -53,18 +94,13 @@ impl SetLayout {
         row: usize,
         head: usize,
         extra: usize,
-    ) -> Result<SetLayout, String> {
+    ) -> Result<SetLayout, SetLayoutError> {
         if ad <= extra {
-            return Err(format!(
-                "an action of {ad} values holds no GD score (it needs N scores then {extra} more)"
-            ));
+            return Err(SetLayoutError::NoScores { ad, extra });
         }
         let gds = ad - extra;
         if row == 0 || od < head + gds * row {
-            return Err(format!(
-                "an observation of {od} values cannot end in {gds} GD rows of {row} after {head} \
-                 global values (it needs observation.gd_set: true with action: gd-score)"
-            ));
+            return Err(SetLayoutError::NoRows { od, gds, row, head });
         }
         Ok(SetLayout {
             gds,

@@ -42,7 +42,7 @@ impl Constant {
     /// Every constant action with its label (`a2 = -0.6` for a listed entry, `constant` for a
     /// single action), each checked against the environment's action length `act_dim`: a
     /// different length is an error naming `action` and both lengths.
-    pub fn actions(&self, act_dim: usize) -> Result<Vec<(String, Vec<f64>)>, String> {
+    pub(crate) fn actions(&self, act_dim: usize) -> Result<Vec<(String, Vec<f64>)>, String> {
         let n = self.action.len();
         if n != act_dim {
             return Err(format!(
