@@ -8,6 +8,8 @@ docs/figures/route/.
 
     python3 scripts/route_study.py results/route/<stamp> [BUDGETS_RUN | -] [TRACES]
 
+Needs matplotlib (`pip install matplotlib`), as scripts/fronts_study.py does; no test runs it.
+
 TRACES holds `<scenario>-seed<S>-<end>.csv` (and `.gds.csv`) from `bench trace`, e.g.
 `uniform-seed1-delay.csv`; the figure draws each next to the tour's path of its record.
 """

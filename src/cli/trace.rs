@@ -182,7 +182,7 @@ pub fn cmd(args: Args) -> anyhow::Result<i32> {
     let out = args.out.clone().unwrap_or_else(|| {
         PathBuf::from(format!(
             "{}-seed-{}-member-{k}-ep-{}.csv",
-            slug(&args.method),
+            crate::run::slug(&args.method),
             args.seed,
             args.episode
         ))
@@ -199,7 +199,11 @@ pub fn cmd(args: Args) -> anyhow::Result<i32> {
     let (stats, path) = fly(&cell, agent.as_mut(), args.episode);
     let flown = Objectives::mean_of(std::slice::from_ref(&stats));
 
-    let map = record.map.clone().unwrap_or_else(|| map_of(&cell));
+    let map = record
+        .map
+        .clone()
+        .or_else(|| crate::run::map_of(&cell))
+        .context("the cell has no GD map (not UAV-MEC)")?;
     write_path(&out, &path)?;
     write_gds(&gds_out, &map)?;
 
@@ -448,16 +452,6 @@ fn fly(cell: &Cell, agent: &mut dyn Agent, episode: usize) -> (EpisodeStats, Vec
     (env.env.stats().clone(), path)
 }
 
-/// The cell's map as the run records it.
-fn map_of(cell: &Cell) -> MapRecord {
-    let env =
-        mecbench_sdk::UavMecEnv::new(&cell.env, cell.map_seed(), cell.method.scheduler.clone());
-    MapRecord {
-        gds: env.gd_positions().iter().map(|p| [p.x, p.y]).collect(),
-        coverage_radius_m: env.physics().coverage_radius_m,
-    }
-}
-
 /// `FILE.csv` -> `FILE.gds.csv` (any other name: `.gds.csv` appended).
 fn gds_path(out: &Path) -> PathBuf {
     let s = out.as_os_str().to_string_lossy();
@@ -510,19 +504,6 @@ fn yes_no(b: bool) -> &'static str {
     } else {
         "NO"
     }
-}
-
-/// A file-name-safe form of a method name.
-fn slug(name: &str) -> String {
-    name.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
 }
 
 #[cfg(test)]

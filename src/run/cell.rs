@@ -257,8 +257,8 @@ fn env_factory(cell: &Cell) -> EnvFactory {
     }
 }
 
-/// A file-name-safe form of a method name.
-fn slug(name: &str) -> String {
+/// A file-name-safe form of a method name (the folder of its saved policies).
+pub(crate) fn slug(name: &str) -> String {
     name.chars()
         .map(|c| {
             if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {

@@ -5,6 +5,8 @@
 //! May import: [`crate::suite`], [`crate::results`], [`crate::framework`], [`crate::report`].
 
 mod cell;
+pub(crate) use cell::slug;
+pub(crate) use record::map_of;
 mod evaluate;
 mod finish;
 mod guard;

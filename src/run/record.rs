@@ -113,7 +113,7 @@ fn outcome_record(
 }
 
 /// The cell's map (UAV-MEC only): the GD positions of its map seed and the coverage radius.
-fn map_of(cell: &Cell) -> Option<MapRecord> {
+pub(crate) fn map_of(cell: &Cell) -> Option<MapRecord> {
     if cell.env.kind != EnvKind::UavMec {
         return None;
     }

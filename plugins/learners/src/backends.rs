@@ -28,20 +28,7 @@ use tch::Tensor;
 /// Each learner's test configuration, under `backend`: small networks, a few updates.
 fn learners(backend: Backend) -> Vec<(&'static str, Box<dyn Learner>, usize)> {
     vec![
-        (
-            "ppo",
-            Box::new(Ppo {
-                steps_per_iter: 256,
-                epochs: 2,
-                num_minibatches: 4,
-                num_envs: 2,
-                hidden: vec![16, 16],
-                learning_rate: 1e-3,
-                backend,
-                ..Ppo::default()
-            }),
-            3,
-        ),
+        ("ppo", Box::new(small_ppo(backend)), 3),
         (
             "tdl",
             Box::new(Tdl {
@@ -87,8 +74,8 @@ fn learners(backend: Backend) -> Vec<(&'static str, Box<dyn Learner>, usize)> {
     ]
 }
 
-/// PPO with the set policy ([`crate::ppo::PolicyShape::Set`]) at the test's small sizes.
-fn set_ppo(backend: Backend) -> Ppo {
+/// PPO at the test's small sizes, under `backend`.
+fn small_ppo(backend: Backend) -> Ppo {
     Ppo {
         steps_per_iter: 256,
         epochs: 2,
@@ -97,8 +84,15 @@ fn set_ppo(backend: Backend) -> Ppo {
         hidden: vec![16, 16],
         learning_rate: 1e-3,
         backend,
-        policy: crate::ppo::PolicyShape::Set,
         ..Ppo::default()
+    }
+}
+
+/// [`small_ppo`] with the set policy ([`crate::ppo::PolicyShape::Set`]).
+fn set_ppo(backend: Backend) -> Ppo {
+    Ppo {
+        policy: crate::ppo::PolicyShape::Set,
+        ..small_ppo(backend)
     }
 }
 

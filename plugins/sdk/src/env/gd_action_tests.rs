@@ -3,7 +3,6 @@
 
 use super::*;
 use crate::env::{GdPick, GdRank, Preset};
-use crate::testsched::TestOrder::Fifo;
 
 /// P(v) of eq. 12 with the paper's constants, computed independently (Python, the formula of
 /// env-model.md step 7): P(0), P(5), P(v_e), P(30).
@@ -18,14 +17,9 @@ const V_E: f64 = 10.212_472;
 fn placed(cfg: EnvConfig, uav: [f64; 2], gds: &[[f64; 2]]) -> UavMecEnv {
     let cfg = EnvConfig {
         preset: Preset::LearnableGd,
-        gds: gds.len(),
         ..cfg
     };
-    let mut e = UavMecEnv::new(&cfg, 1, Arc::new(Fifo));
-    e.reset(1);
-    e.uav = pos(uav[0], uav[1]);
-    e.gd_pos = gds.iter().map(|p| pos(p[0], p[1])).collect();
-    e
+    super::route_tests::placed(cfg, uav, gds)
 }
 
 fn at(e: &UavMecEnv, x: f64, y: f64) -> bool {

@@ -10,7 +10,7 @@ fn parse(text: &str) -> EnvConfig {
 }
 
 /// A simulator for `cfg` whose UAV starts at `uav` over GDs at `gds` (episode seed 1).
-fn placed(cfg: EnvConfig, uav: [f64; 2], gds: &[[f64; 2]]) -> UavMecEnv {
+pub(super) fn placed(cfg: EnvConfig, uav: [f64; 2], gds: &[[f64; 2]]) -> UavMecEnv {
     let cfg = EnvConfig {
         gds: gds.len(),
         ..cfg
