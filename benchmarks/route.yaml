@@ -22,9 +22,12 @@
 #   GDs scores each from its own row; docs/design.md, "A policy over the set of GDs"). No
 #   heuristic order, no warm start. Its settings, from the seed-1 ablation of
 #   docs/studies/route.md: hidden [32, 32] (as good as [64, 64] at half the time), learning
-#   rate 1e-3 (PPO's 3e-4 was 0.045 lower);
-# - EMO-PPO-SA set dref125: the same with the reward's delay scale D_ref = 125 task-s, not 500
-#   (delay weighed 4 times more in every task's reward; the objectives are unchanged).
+#   rate 1e-3 (PPO's 3e-4 was 0.045 lower), `log_density: decided` (the surrogate's ratio
+#   counts a GD's score only where it took part in picking a target, docs/env-model.md section
+#   4, "Which scores decide") and `extreme_iters: 30` (the two corner tasks, w = (1, 0) and
+#   (0, 1), train 30 iterations a generation instead of 10: 740 iterations a cell, not 500);
+# - EMO-PPO-SA set all: the first setting, for the ablation: every component in every step's
+#   log-density, 500 iterations.
 # The heuristic methods come first (seconds each), so a stopped run keeps them.
 # Study: docs/studies/route.md. Run: ./target/release/bench run benchmarks/route.yaml
 name: route
@@ -48,10 +51,10 @@ methods:
   - {name: uneven fixed oldest, env: {preset: uneven, action: gd-speed, gd_rank: oldest}, learner: {kind: constant, action: [-1, [-1, -0.8193, -0.5161, -0.0107, 0.4946, 1], -0.8]}, scheduler: {kind: sa}}
   - {name: uneven fixed nearest, env: {preset: uneven, action: gd-speed, gd_rank: nearest}, learner: {kind: constant, action: [-1, [-1, -0.8193, -0.5161, -0.0107, 0.4946, 1], -0.8]}, scheduler: {kind: sa}}
   - {name: uneven fixed tour, env: {preset: uneven, action: gd-speed, gd_rank: tour}, learner: {kind: constant, action: [-1, [-1, -0.8193, -0.5161, -0.0107, 0.4946, 1], -0.8]}, scheduler: {kind: sa}}
-  - {name: EMO-PPO-SA set, env: {preset: learnable, action: gd-score, observation: {gd_set: true}}, learner: {kind: ppo, policy: set, hidden: [32, 32], learning_rate: 1e-3}, scheduler: {kind: sa}}
-  - {name: uneven EMO-PPO-SA set, env: {preset: uneven, action: gd-score, observation: {gd_set: true}}, learner: {kind: ppo, policy: set, hidden: [32, 32], learning_rate: 1e-3}, scheduler: {kind: sa}}
-  - {name: EMO-PPO-SA set dref125, env: {preset: learnable, action: gd-score, observation: {gd_set: true}, delay_scale: 125}, learner: {kind: ppo, policy: set, hidden: [32, 32], learning_rate: 1e-3}, scheduler: {kind: sa}}
-  - {name: uneven EMO-PPO-SA set dref125, env: {preset: uneven, action: gd-score, observation: {gd_set: true}, delay_scale: 125}, learner: {kind: ppo, policy: set, hidden: [32, 32], learning_rate: 1e-3}, scheduler: {kind: sa}}
+  - {name: EMO-PPO-SA set, env: {preset: learnable, action: gd-score, observation: {gd_set: true}}, learner: {kind: ppo, policy: set, hidden: [32, 32], learning_rate: 1e-3, log_density: decided}, scheduler: {kind: sa}, framework: {extreme_iters: 30}}
+  - {name: uneven EMO-PPO-SA set, env: {preset: uneven, action: gd-score, observation: {gd_set: true}}, learner: {kind: ppo, policy: set, hidden: [32, 32], learning_rate: 1e-3, log_density: decided}, scheduler: {kind: sa}, framework: {extreme_iters: 30}}
+  - {name: EMO-PPO-SA set all, env: {preset: learnable, action: gd-score, observation: {gd_set: true}}, learner: {kind: ppo, policy: set, hidden: [32, 32], learning_rate: 1e-3}, scheduler: {kind: sa}}
+  - {name: uneven EMO-PPO-SA set all, env: {preset: uneven, action: gd-score, observation: {gd_set: true}}, learner: {kind: ppo, policy: set, hidden: [32, 32], learning_rate: 1e-3}, scheduler: {kind: sa}}
   - {name: EMO-PPO-SA velocity, learner: {kind: ppo}, scheduler: {kind: sa}}
   - {name: uneven EMO-PPO-SA velocity, env: {preset: uneven}, learner: {kind: ppo}, scheduler: {kind: sa}}
   - {name: EMO-PPO-SA gd tour, env: {preset: learnable-gd, gd_rank: tour}, learner: {kind: ppo}, scheduler: {kind: sa}}

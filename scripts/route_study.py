@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 matplotlib.rcParams["svg.hashsalt"] = "mecbench"  # stable ids: the committed SVGs diff cleanly
 OUT = Path(__file__).resolve().parent.parent / "docs" / "figures" / "route"
 HEURISTICS = ["tour", "fixed oldest", "fixed nearest", "fixed tour"]
-LEARNED = ["EMO-PPO-SA set", "EMO-PPO-SA set dref125", "EMO-PPO-SA velocity", "EMO-PPO-SA gd tour"]
+LEARNED = ["EMO-PPO-SA set", "EMO-PPO-SA set all", "EMO-PPO-SA velocity", "EMO-PPO-SA gd tour"]
 SCENARIOS = {"uniform": "", "uneven": "uneven "}
 
 
@@ -118,7 +118,7 @@ def main():
     # Figure 1: HV fraction against training steps, per scenario and seed.
     fig, axes = plt.subplots(2, len(seeds), figsize=(4.2 * len(seeds), 7.0), sharey=True,
                              squeeze=False)
-    colours = {"EMO-PPO-SA set": "tab:red", "EMO-PPO-SA set dref125": "tab:orange",
+    colours = {"EMO-PPO-SA set": "tab:red", "EMO-PPO-SA set all": "tab:orange",
                "EMO-PPO-SA velocity": "tab:blue",
                "EMO-PPO-SA gd tour": "tab:green"}
     print("## HV fraction of the archive against steps (generation by generation)\n")

@@ -219,8 +219,9 @@ fn cell_work(
     }
     // The framework: every task trains warmup_iters, then iters_per_generation (or
     // extreme_iters for a corner weight) each generation, and is evaluated after every
-    // iteration (EP sees every iteration's policy).
-    let f = &suite.framework;
+    // iteration (EP sees every iteration's policy). The method's own `framework` values, where
+    // it gives any, replace the suite's.
+    let f = &suite.framework_for(m);
     let corners = match f.extreme_iters {
         Some(_) if f.tasks > 1 => 2usize.min(f.tasks),
         _ => 0,
@@ -567,6 +568,22 @@ mod tests {
         let cell = 163_840.0 / ppo.repro_lockstep + 72_000.0 * step;
         assert!((r.cell_cpu_s[0] / cell - 1.0).abs() < 1e-12);
         assert!(r.to_string().contains("in the reproducible mode"), "{r}");
+    }
+
+    /// A method's own `framework` counts: with `extreme_iters: 5` the two corner tasks of the
+    /// five train 4 + 6 x 5 = 34 iterations, the other three 4 + 6 x 2 = 16, 2 x 34 + 3 x 16 =
+    /// 116 iterations a cell instead of 80; with `warmup_iters: 10`, 5 x (10 + 12) = 110.
+    #[test]
+    fn a_methods_own_framework_counts() {
+        let per_cell = |over: &str| {
+            let y = s_yaml().replace(
+                "learner: {kind: ppo}}",
+                &format!("learner: {{kind: ppo}}, framework: {{{over}}}}}"),
+            );
+            estimate(&suite(&y)).train_steps / 2.0 / 2_048.0
+        };
+        assert_eq!(per_cell("extreme_iters: 5"), 116.0);
+        assert_eq!(per_cell("warmup_iters: 10"), 110.0);
     }
 
     /// On a host measured at 0.4 of the rates' machine for PPO the training takes 1 / 0.4 = 2.5

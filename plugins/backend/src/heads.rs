@@ -6,6 +6,7 @@
 //! | head | used by | forward | gradient |
 //! |---|---|---|---|
 //! | [`Gaussian::log_density`] | PPO, REINFORCE | log pi(a \| s) without its constant | [`Gaussian::log_density_grad`] |
+//! | [`Gaussian::masked_log_density`] | PPO's `log_density: decided` | the same over the marked components | [`Gaussian::masked_log_density_grad`] |
 //! | [`clipped_surrogate`] | PPO | min(rho A, clip(rho) A) | d/d log pi of its batch mean, negated |
 //! | [`Gaussian::entropy_grad`] | PPO | entropy bonus | d/d log sigma |
 //! | [`squared_error`] | PPO's value loss, TDL's regressions | sum of (y - t)^2 | y - t |
@@ -50,6 +51,49 @@ impl Gaussian {
             q += z[j] * z[j];
         }
         q * -0.5 - self.log_std_sum
+    }
+
+    /// The log-density of the components that `mask` marks (1; 0 leaves one out):
+    /// sum over j with mask_j = 1 of -1/2 z_j^2 - log sigma_j (`log_std`), in order, the
+    /// density of the marked sub-vector; the left-out z_j are written as 0. With every
+    /// component marked it is [`Gaussian::log_density`] up to the order of its sums.
+    pub fn masked_log_density(
+        &self,
+        a: &[f32],
+        mu: &[f32],
+        (mask, log_std): (&[f32], &[f32]),
+        z: &mut [f32],
+    ) -> f32 {
+        let (mut q, mut ls) = (0f32, 0f32);
+        for j in 0..a.len() {
+            if mask[j] == 0.0 {
+                z[j] = 0.0;
+                continue;
+            }
+            z[j] = (a[j] - mu[j]) / self.sigma[j];
+            q += z[j] * z[j];
+            ls += log_std[j];
+        }
+        q * -0.5 - ls
+    }
+
+    /// The gradient of `dlogp` times [`Gaussian::masked_log_density`] (its `z`, its `mask`):
+    /// d/d mu_j = dlogp z_j / sigma_j (0 where left out, since z_j is), written into `dmu`;
+    /// d/d log sigma_j = dlogp (z_j^2 - 1) where marked, added to `dlog_std`.
+    pub fn masked_log_density_grad(
+        &self,
+        dlogp: f32,
+        z: &[f32],
+        mask: &[f32],
+        dmu: &mut [f32],
+        dlog_std: &mut [f32],
+    ) {
+        for j in 0..z.len() {
+            dmu[j] = dlogp * z[j] / self.sigma[j];
+            if mask[j] != 0.0 {
+                dlog_std[j] += dlogp * (z[j] * z[j] - 1.0);
+            }
+        }
     }
 
     /// The gradient of `dlogp` times [`Gaussian::log_density`] (its `z`): d/d mu_j =
@@ -349,6 +393,39 @@ mod tests {
         assert_eq!(dls, [0.5, 0.5]);
         Gaussian::entropy_grad(0.25, &mut dls);
         assert_eq!(dls, [0.25, 0.25]);
+    }
+
+    #[test]
+    fn the_masked_log_density_is_the_marked_sub_vectors() {
+        // Components 0 and 2 marked of three: the density and gradient of the 2-vector
+        // (a_0, a_2) under (sigma_0, sigma_2), and nothing for component 1.
+        let ls = [0.0f32, -0.5, 2f32.ln()];
+        let (a, mu, mask) = ([1.5f32, 9.0, -1.0], [0.5f32, 0.0, 1.0], [1.0f32, 0.0, 1.0]);
+        let g = Gaussian::new(&ls);
+        let mut z = [7f32; 3];
+        let lp = g.masked_log_density(&a, &mu, (&mask, &ls), &mut z);
+        // z = (1, -, -1): -1/2 (1 + 1) - (0 + ln 2), as the by-hand case above.
+        assert_eq!(z, [1.0, 0.0, -1.0]);
+        assert!((lp - (-1.0 - 2f32.ln())).abs() < 1e-6, "{lp}");
+        let sub = Gaussian::new(&[ls[0], ls[2]]);
+        let mut zs = [0f32; 2];
+        assert_eq!(lp, sub.log_density(&[a[0], a[2]], &[mu[0], mu[2]], &mut zs));
+        let (mut dmu, mut dls) = ([5f32; 3], [0.5f32; 3]);
+        g.masked_log_density_grad(2.0, &z, &mask, &mut dmu, &mut dls);
+        assert_eq!(dmu, [2.0, 0.0, -1.0]);
+        assert_eq!(dls, [0.5, 0.5, 0.5]);
+        // Off the mean by (2, -, 0): z = (2, -, 0), d/d log sigma = dlogp (z^2 - 1) = (3, -, -1)
+        // for dlogp = 1, and the left-out component's stays.
+        let mut dls = [0f32; 3];
+        g.masked_log_density(&[2.5, 9.0, 1.0], &mu, (&mask, &ls), &mut z);
+        g.masked_log_density_grad(1.0, &z, &mask, &mut dmu, &mut dls);
+        assert_eq!(dls, [3.0, 0.0, -1.0]);
+        // Every component marked: the unmasked density.
+        let all = [1.0f32; 3];
+        let mut z2 = [0f32; 3];
+        let full = g.log_density(&a, &mu, &mut z2);
+        let masked = g.masked_log_density(&a, &mu, (&all, &ls), &mut z);
+        assert!((full - masked).abs() < 1e-6, "{full} vs {masked}");
     }
 
     #[test]

@@ -388,3 +388,85 @@ fn the_set_policy_learns_to_pick_the_gd_the_reward_asks_for() {
         "picked the right GD in {rate} of the steps (chance: 0.25)"
     );
 }
+
+/// The hit rate of `a`'s deterministic policy on 50 episodes of `f` (SetPick): the first
+/// objective summed over the steps where the pick counts, over those steps' number.
+fn pick_rate(a: &mut dyn Agent, f: &EnvFactory, every: usize) -> f64 {
+    let mut env = f();
+    let (od, ad) = (env.obs_dim(), env.act_dim());
+    let (mut obs, mut r) = (vec![0f32; od], vec![0f64; 2]);
+    let (mut hits, mut picks) = (0.0, 0);
+    for ep in 0..50 {
+        env.reset(1000 + ep, &mut obs);
+        for t in 0.. {
+            let x = act(a, &obs, ad);
+            let done = env.step(&x, &mut obs, &mut r);
+            hits += r[0];
+            picks += usize::from(t % every == 0);
+            if done {
+                break;
+            }
+        }
+    }
+    hits / picks as f64
+}
+
+#[test]
+fn the_decided_log_density_learns_picks_that_count_one_step_in_four() {
+    // SetPick's pick counts in steps 0 and 4 of its 8 (the reward asks for the GD with the
+    // largest first feature there; chance: 1 in 4), and the env says that the scores decided
+    // nothing in the other six. Under `log_density: decided`, PPO's ratio leaves those scores
+    // out; the set policy learns the pick on both backends.
+    let (gds, every) = (4, 4);
+    let f = crate::testutil::sparse_set_pick(gds, every);
+    let ppo = Ppo {
+        steps_per_iter: 512,
+        num_envs: 4,
+        hidden: vec![32, 32],
+        learning_rate: 3e-3,
+        policy: crate::ppo::PolicyShape::Set,
+        log_density: crate::ppo::LogDensity::Decided,
+        ..Ppo::default()
+    };
+    for backend in [Backend::Cpu, Backend::Torch] {
+        let ppo = Ppo {
+            backend,
+            ..ppo.clone()
+        };
+        let mut a = agent(&ppo, &[1.0, 0.0], 5, false, &f);
+        let mut envs = VecEnv::new(&f, a.num_envs(), 2);
+        a.train(&mut envs, 40).expect("trains");
+        let rate = pick_rate(a.as_mut(), &f, every);
+        eprintln!("{backend:?}: the right GD in {rate:.3} of the picks that count");
+        assert!(rate >= 0.8, "{backend:?}: {rate} (chance: 0.25)");
+    }
+}
+
+#[test]
+fn the_decided_log_density_is_all_where_the_env_does_not_say() {
+    // An env without masks (every component counts): `decided` sums the same terms in the
+    // same order as `all`, so training is bit for bit the same.
+    let f = crate::testutil::set_pick(3);
+    let base = Ppo {
+        steps_per_iter: 128,
+        num_envs: 2,
+        hidden: vec![8],
+        policy: crate::ppo::PolicyShape::Set,
+        ..Ppo::default()
+    };
+    let decided = Ppo {
+        log_density: crate::ppo::LogDensity::Decided,
+        ..base.clone()
+    };
+    let mut out = Vec::new();
+    for cfg in [&base, &decided] {
+        let mut a = agent(cfg, &[0.5, 0.5], 3, false, &f);
+        let mut envs = VecEnv::new(&f, a.num_envs(), 2);
+        a.train(&mut envs, 3).expect("trains");
+        let mut env = f();
+        let mut obs = vec![0f32; env.obs_dim()];
+        env.reset(9, &mut obs);
+        out.push(act(a.as_mut(), &obs, env.act_dim()));
+    }
+    assert_eq!(out[0], out[1]);
+}

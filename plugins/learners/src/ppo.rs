@@ -91,6 +91,32 @@ pub struct Ppo {
     /// Written out only when `set`, so the cells without it keep their hashes.
     #[serde(skip_serializing_if = "PolicyShape::is_flat")]
     pub policy: PolicyShape,
+    /// Which action components the surrogate's log-density covers: `all`, or `decided`: at
+    /// each step only those the env says decided something ([`mecbench_sdk::MoEnv::decided`]:
+    /// under `action: gd-score`, the scores only where a target was picked, and only the
+    /// candidates'), so that the scores that changed nothing add no noise to the ratio.
+    /// Written out only when `decided`, so the cells without it keep their hashes.
+    #[serde(skip_serializing_if = "LogDensity::is_all")]
+    pub log_density: LogDensity,
+}
+
+/// Which action components PPO's log-density sums over.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LogDensity {
+    /// Every component at every step.
+    #[default]
+    All,
+    /// At each step the components that decided something there ([`mecbench_sdk::MoEnv::decided`];
+    /// every component where the env does not say).
+    Decided,
+}
+
+impl LogDensity {
+    /// Whether it is the default, `all`.
+    pub fn is_all(&self) -> bool {
+        *self == LogDensity::All
+    }
 }
 
 /// The shape of an on-policy learner's networks.
@@ -135,6 +161,7 @@ impl Default for Ppo {
             init_action_mean: None,
             backend: Backend::Auto,
             policy: PolicyShape::Flat,
+            log_density: LogDensity::All,
         }
     }
 }
@@ -164,6 +191,7 @@ mecbench_sdk::register_plugin! {
         "init_action_mean" => "initial mean action, one value per action dimension (absent: near 0)",
         "backend" => "auto, cpu (the project's kernels, CPU only) or torch (libtorch) (auto)",
         "policy" => "flat, or set: one network shared by the GDs scores each (action: gd-score, observation.gd_set) (flat)",
+        "log_density" => "all, or decided: the ratio counts only the components that decided (gd-score: the candidates' scores at a pick) (all)",
     ],
 }
 
@@ -301,6 +329,8 @@ fn targets(
 struct Minibatch {
     obs: Vec<f32>,
     act: Vec<f32>,
+    /// Under `log_density: decided`, which components count, `b x ad` (else empty).
+    mask: Vec<f32>,
     logp: Vec<f32>,
     adv: Vec<f32>,
     ret: Vec<f32>,
@@ -339,11 +369,16 @@ fn update<P: ActorCritics>(
         let (act, mean) = (&ros[i].actions, &ev.means[i]);
         let old_logp: Vec<f32> = (0..rows)
             .map(|r| {
-                g.log_density(
-                    &act[r * ad..(r + 1) * ad],
-                    &mean[r * ad..(r + 1) * ad],
-                    &mut z,
-                )
+                let ra = r * ad..(r + 1) * ad;
+                match mask_of(cfg, &ros[i]) {
+                    None => g.log_density(&act[ra.clone()], &mean[ra], &mut z),
+                    Some(mask) => g.masked_log_density(
+                        &act[ra.clone()],
+                        &mean[ra.clone()],
+                        (&mask[ra], &log_std[i]),
+                        &mut z,
+                    ),
+                }
             })
             .collect();
         let values: Vec<f64> = ev.values[i].iter().map(|&v| f64::from(v)).collect();
@@ -381,6 +416,7 @@ fn update<P: ActorCritics>(
                 let ro = &ros[i];
                 mb.obs.clear();
                 mb.act.clear();
+                mb.mask.clear();
                 mb.logp.clear();
                 mb.adv.clear();
                 mb.ret.clear();
@@ -388,6 +424,9 @@ fn update<P: ActorCritics>(
                     let r = r as usize;
                     mb.obs.extend_from_slice(&ro.obs[r * od..(r + 1) * od]);
                     mb.act.extend_from_slice(&ro.actions[r * ad..(r + 1) * ad]);
+                    if let Some(mask) = mask_of(cfg, ro) {
+                        mb.mask.extend_from_slice(&mask[r * ad..(r + 1) * ad]);
+                    }
                     mb.logp.push(old_logp[r]);
                     mb.adv.push(aw[r] as f32);
                     mb.ret
@@ -437,6 +476,12 @@ fn update<P: ActorCritics>(
         .collect())
 }
 
+/// The rollout's masks of the components that decided ([`Rollout::decided`]) under
+/// `log_density: decided`, else `None`.
+fn mask_of<'a>(cfg: &Ppo, ro: &'a Rollout) -> Option<&'a [f32]> {
+    (cfg.log_density == LogDensity::Decided).then_some(ro.decided.as_slice())
+}
+
 /// PPO's loss heads on one agent's minibatch of `b` rows (`mb`) given its networks' outputs
 /// (`mean`, `b x ad`; `value`, `b x m`) and its log-std: the Gaussian log-density, the clipped
 /// surrogate, the entropy bonus and the value loss, each forward and gradient by
@@ -463,10 +508,19 @@ fn minibatch_heads(
     let (mut pl, mut mse) = (0f32, 0f32);
     for r in 0..b {
         let (ra, rm) = (r * ad..(r + 1) * ad, r * m..(r + 1) * m);
-        let logp = g.log_density(&mb.act[ra.clone()], &mean[ra.clone()], &mut z);
-        let (term, dlogp) = clipped_surrogate(logp, mb.logp[r], mb.adv[r], lo, hi, inv_b);
-        pl -= term;
-        g.log_density_grad(dlogp, &z, &mut dmean[ra], dls);
+        if mb.mask.is_empty() {
+            let logp = g.log_density(&mb.act[ra.clone()], &mean[ra.clone()], &mut z);
+            let (term, dlogp) = clipped_surrogate(logp, mb.logp[r], mb.adv[r], lo, hi, inv_b);
+            pl -= term;
+            g.log_density_grad(dlogp, &z, &mut dmean[ra], dls);
+        } else {
+            let mask = &mb.mask[ra.clone()];
+            let (a, mu) = (&mb.act[ra.clone()], &mean[ra.clone()]);
+            let logp = g.masked_log_density(a, mu, (mask, log_std), &mut z);
+            let (term, dlogp) = clipped_surrogate(logp, mb.logp[r], mb.adv[r], lo, hi, inv_b);
+            pl -= term;
+            g.masked_log_density_grad(dlogp, &z, mask, &mut dmean[ra], dls);
+        }
         squared_error(
             &value[rm.clone()],
             &mb.ret[rm.clone()],
@@ -934,9 +988,16 @@ mod tests {
     /// random rows with some ratios clipped on each side, the gradients of the loss
     /// -mean(min(rho A, clip(rho) A)) + m/2 mean((V - R)^2) c_v - c_e sum(log sigma), written in
     /// libtorch and differentiated by it, equal [`minibatch_heads`]' with respect to the means,
-    /// the values and the log-std, and so do the two losses.
+    /// the values and the log-std, and so do the two losses. The same under
+    /// `log_density: decided`, with random masks (the oracle's log-density then sums
+    /// mask_j (-1/2 z_j^2 - log sigma_j)).
     #[test]
     fn the_heads_gradients_are_libtorchs_autograd() {
+        heads_against_autograd(false);
+        heads_against_autograd(true);
+    }
+
+    fn heads_against_autograd(masked: bool) {
         use mecbench_sdk::rand::{Rng, SeedableRng};
         let (ad, m, b) = (3usize, 2usize, 32usize);
         let cfg = Ppo {
@@ -951,9 +1012,18 @@ mod tests {
                 .collect()
         };
         let (mean, value, log_std) = (draw(b * ad, 1.0), draw(b * m, 2.0), draw(ad, 0.5));
+        let mask: Vec<f32> = if masked {
+            draw(b * ad, 1.0)
+                .iter()
+                .map(|&u| if u < 0.0 { 0.0 } else { 1.0 })
+                .collect()
+        } else {
+            Vec::new()
+        };
         let mb = Minibatch {
             obs: Vec::new(),
             act: draw(b * ad, 1.0),
+            mask,
             // log pi_old spread so that rho = exp(logp - logp_old) falls on both sides of the
             // clip range for some rows.
             logp: draw(b, 1.5),
@@ -973,7 +1043,15 @@ mod tests {
         let value_t = t(&value, b as i64, m as i64).set_requires_grad(true);
         let ls_t = Tensor::from_slice(&log_std).set_requires_grad(true);
         let old = t(&mb.logp, b as i64, 1);
-        let ratio = (log_density(&t(&mb.act, b as i64, ad as i64), &mean_t, &ls_t) - &old).exp();
+        let act_t = t(&mb.act, b as i64, ad as i64);
+        let logp_t = if masked {
+            let mask_t = t(&mb.mask, b as i64, ad as i64);
+            let per = ((&act_t - &mean_t) / ls_t.exp()).square() * -0.5 - &ls_t;
+            (per * mask_t).sum_dim_intlist(-1, true, Kind::Float)
+        } else {
+            log_density(&act_t, &mean_t, &ls_t)
+        };
+        let ratio = (logp_t - &old).exp();
         let clipped = ratio
             .gt(1.0 + cfg.clip_param)
             .logical_or(&ratio.lt(1.0 - cfg.clip_param))

@@ -19,6 +19,9 @@ pub(crate) struct Rollout {
     pub actions: Vec<f32>,
     /// The standard normal draws y, (T n) x ad.
     pub noise: Vec<f32>,
+    /// Which components of each action decided anything (1 or 0,
+    /// [`mecbench_sdk::MoEnv::decided`]; all ones where the env does not say), (T n) x ad.
+    pub decided: Vec<f32>,
     /// Scaled rewards, (T n) x m; where an episode was truncated by a time limit
     /// ([`mecbench_sdk::MoEnv::truncated`]), plus gamma V(s_final), so that GAE and the
     /// discounted returns, which stop at every episode end, bootstrap there (SB3's timeout
@@ -55,6 +58,7 @@ impl Core {
             obs: vec![0.0; total * od],
             actions: vec![0.0; total * ad],
             noise: vec![0.0; total * ad],
+            decided: vec![0.0; total * ad],
             rewards: vec![0.0; total * m],
             dones: vec![false; total],
             last_obs: vec![0.0; n * od],
@@ -85,6 +89,7 @@ impl Core {
                 clipped[j] = a.clamp(-1.0, 1.0);
             }
             envs.step_into(&clipped, &mut rewards, &mut dones);
+            ro.decided[base..base + n * ad].copy_from_slice(envs.decided());
             for (acc, r) in self.ret_acc.iter_mut().zip(&rewards) {
                 *acc = *acc * gamma + r;
             }

@@ -298,6 +298,8 @@ pub fn trained_twice_and_once_more<T>(train: impl Fn(u64) -> T, seed: u64) -> (T
 /// speed. Episodes of 8 steps; the features are redrawn every step from the reset's seed.
 pub struct SetPick {
     gds: usize,
+    /// The pick counts only in every `every`-th step (from the first); 1: every step.
+    every: usize,
     t: usize,
     rng: mecbench_sdk::SimRng,
     best: usize,
@@ -306,8 +308,16 @@ pub struct SetPick {
 impl SetPick {
     /// A task of `gds` GDs.
     pub fn new(gds: usize) -> SetPick {
+        SetPick::sparse(gds, 1)
+    }
+
+    /// A task of `gds` GDs whose pick counts only in steps 0, `every`, 2 `every`, ... of an
+    /// episode: elsewhere the first objective is 0 whatever the scores, and
+    /// [`MoEnv::decided`] says that no score decided (the speed always does).
+    pub fn sparse(gds: usize, every: usize) -> SetPick {
         SetPick {
             gds,
+            every: every.max(1),
             t: 0,
             rng: mecbench_sdk::rng::stream_rng(0, "set-pick", 0),
             best: 0,
@@ -351,7 +361,8 @@ impl MoEnv for SetPick {
     fn step(&mut self, action: &[f32], obs: &mut [f32], reward: &mut [f64]) -> bool {
         let n = self.gds;
         let pick = (0..n).fold(0, |b, i| if action[i] > action[b] { i } else { b });
-        reward[0] = f64::from(u8::from(pick == self.best));
+        let counts = self.t % self.every == 0;
+        reward[0] = f64::from(u8::from(counts && pick == self.best));
         reward[1] = -f64::from(action[n] * action[n]);
         self.t += 1;
         self.draw(obs);
@@ -359,6 +370,17 @@ impl MoEnv for SetPick {
     }
     fn truncated(&self) -> bool {
         false
+    }
+    fn decided(&self, mask: &mut [f32]) -> bool {
+        if self.every == 1 {
+            return false;
+        }
+        // After the step, `t` counts it: the step was t - 1 (none before the first step).
+        let counted = self.t.checked_sub(1).is_some_and(|t| t % self.every == 0);
+        let scores = if counted { 1.0 } else { 0.0 };
+        mask[..self.gds].fill(scores);
+        mask[self.gds..].fill(1.0);
+        true
     }
 }
 
@@ -368,4 +390,9 @@ pub const ROW: usize = mecbench_sdk::env::GD_SET_ROW;
 /// Factory of [`SetPick`] with `gds` GDs.
 pub fn set_pick(gds: usize) -> EnvFactory {
     Arc::new(move || Box::new(SetPick::new(gds)) as Box<dyn MoEnv>)
+}
+
+/// Factory of [`SetPick::sparse`].
+pub fn sparse_set_pick(gds: usize, every: usize) -> EnvFactory {
+    Arc::new(move || Box::new(SetPick::sparse(gds, every)) as Box<dyn MoEnv>)
 }

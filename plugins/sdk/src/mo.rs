@@ -29,6 +29,15 @@ pub trait MoEnv: Send {
     fn truncated(&self) -> bool {
         false
     }
+    /// Which components of the action of the last [`MoEnv::step`] decided anything: writes 1
+    /// or 0 per component into `mask` (`act_dim` values) and returns true, or returns false
+    /// and leaves `mask` alone when every component counts (the default). A learner whose
+    /// log-density should cover only what decided (PPO's `log_density: decided`) reads it; the
+    /// UAV-MEC simulator answers under `action: gd-score`
+    /// ([`UavMecEnv::decided`](crate::env::UavMecEnv::decided)).
+    fn decided(&self, _mask: &mut [f32]) -> bool {
+        false
+    }
 }
 
 /// Builds fresh copies of one environment (same map or constants), for vectorising.
@@ -50,6 +59,9 @@ pub struct VecEnv {
     final_obs: Vec<f32>,
     /// Whether each copy's episode was truncated on the last step.
     truncated: Vec<bool>,
+    /// Per copy, which components of its last step's action decided ([`MoEnv::decided`]; all
+    /// ones where the env does not say), `len() * act_dim()`.
+    decided: Vec<f32>,
 }
 
 /// What one vectorised step produced, row-major per copy.
@@ -72,6 +84,7 @@ impl VecEnv {
             obs: vec![0.0; od * envs.len()],
             final_obs: vec![0.0; od * envs.len()],
             truncated: vec![false; envs.len()],
+            decided: vec![1.0; envs[0].act_dim() * envs.len()],
             running: vec![0.0; m * envs.len()],
             envs,
             seed,
@@ -144,6 +157,10 @@ impl VecEnv {
             }
             dones[i] = done;
             self.truncated[i] = done && self.envs[i].truncated();
+            let mask = &mut self.decided[i * ad..(i + 1) * ad];
+            if !self.envs[i].decided(mask) {
+                mask.fill(1.0);
+            }
             if done {
                 self.final_obs[i * od..(i + 1) * od]
                     .copy_from_slice(&self.obs[i * od..(i + 1) * od]);
@@ -170,6 +187,13 @@ impl VecEnv {
     /// (`obs()` already shows the next episode's first observation there).
     pub fn final_obs(&self) -> &[f32] {
         &self.final_obs
+    }
+
+    /// Per copy, which components of the last [`VecEnv::step_into`]'s action decided anything
+    /// (1 or 0, [`MoEnv::decided`]; all ones for an env that does not say), row-major like the
+    /// actions; read before the copy's reset, so it describes the step that ended an episode too.
+    pub fn decided(&self) -> &[f32] {
+        &self.decided
     }
 
     /// The returns of the episodes finished since the last call.
@@ -209,6 +233,9 @@ impl MoEnv for UavMecMoEnv {
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
         self.env.reset(seed);
         self.env.observe(obs);
+    }
+    fn decided(&self, mask: &mut [f32]) -> bool {
+        self.env.decided(mask)
     }
     fn step(&mut self, action: &[f32], obs: &mut [f32], reward: &mut [f64]) -> bool {
         let out = if action.len() == 3 {
@@ -353,6 +380,38 @@ mod tests {
         for _ in 0..40 {
             env.step(&[0.0, -1.0, 1.0], &mut obs, &mut r);
         }
+    }
+
+    #[test]
+    fn the_vec_env_reads_what_decided_before_the_reset() {
+        // gd-score, 2 GDs far from each other and from the start (map 1, episode seeds of the
+        // wrapper), one-slot episodes: every step picks from both GDs and ends the episode, so
+        // the copy resets (and forgets its pick) right after; the wrapper's mask is the step's.
+        let cfg = EnvConfig {
+            preset: crate::env::Preset::Learnable,
+            action: Some(crate::env::ActionMode::GdScore),
+            gds: 2,
+            arrival_prob: 1.0,
+            slots: 1,
+            ..EnvConfig::default()
+        };
+        let factory: EnvFactory = Arc::new(move || {
+            Box::new(UavMecMoEnv::new(
+                &cfg,
+                1,
+                Arc::new(crate::testsched::TestOrder::Fifo),
+            ))
+        });
+        let mut v = VecEnv::new(&factory, 2, 7);
+        let (mut r, mut d) = ([0f64; 4], [false; 2]);
+        v.step_into(&[0.5, -0.5, 1.0, 1.0, -0.5, 0.5, 1.0, 1.0], &mut r, &mut d);
+        assert_eq!(d, [true, true]);
+        assert_eq!(v.decided(), [1.0; 8]);
+        // An env that does not say: every component counts.
+        let factory: EnvFactory = Arc::new(|| Box::new(Pendulum::new(true)));
+        let mut v = VecEnv::new(&factory, 2, 7);
+        v.step_into(&[0.5, -0.5], &mut r, &mut d);
+        assert_eq!(v.decided(), [1.0; 2]);
     }
 
     #[test]

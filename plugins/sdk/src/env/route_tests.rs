@@ -93,6 +93,45 @@ fn gd_score_flies_to_the_highest_scored_candidate() {
 }
 
 #[test]
+fn the_scores_that_decide_are_the_candidates_at_a_pick() {
+    // The map of the test above: GDs 0 and 1 are candidates, GD 2 is inside the disc.
+    let gds = [[400.0, 500.0], [900.0, 100.0], [150.0, 100.0]];
+    let mut e = placed(score_cfg(), [100.0, 100.0], &gds);
+    let mut mask = [9f32; 5];
+    // The first slot picks (no target yet) between GDs 0 and 1; GD 2's score changed nothing.
+    e.step_action(&[0.1, 0.5, 9.0, 1.0, 1.0]).expect("step");
+    assert!(e.decided(&mut mask));
+    assert_eq!(mask, [1.0, 1.0, 0.0, 1.0, 1.0]);
+    // `on-arrival` keeps GD 1: no score decided, the speed and alpha did.
+    e.step_action(&[1.0, -1.0, 0.0, 1.0, 1.0]).expect("step");
+    assert!(e.decided(&mut mask));
+    assert_eq!(mask, [0.0, 0.0, 0.0, 1.0, 1.0]);
+    // `every-slot` picks in every slot.
+    let every = EnvConfig {
+        gd_pick: Some(GdPick::EverySlot),
+        ..score_cfg()
+    };
+    let mut e = placed(every, [100.0, 100.0], &gds);
+    for _ in 0..2 {
+        e.step_action(&[1.0, -1.0, 0.0, 1.0, 1.0]).expect("step");
+        assert!(e.decided(&mut mask));
+        assert_eq!(mask, [1.0, 1.0, 0.0, 1.0, 1.0]);
+    }
+    // One candidate (GD 0 alone outside the disc) is no choice: its score decides nothing.
+    let mut e = placed(score_cfg(), [100.0, 100.0], &gds[..1]);
+    let mut mask = [9f32; 3];
+    e.step_action(&[0.3, 1.0, 1.0]).expect("step");
+    assert!(e.decided(&mut mask));
+    assert_eq!(mask, [0.0, 1.0, 1.0]);
+    // The other actions do not say (every component counts): the mask is left alone.
+    let mut e = placed(EnvConfig::default(), [100.0, 100.0], &gds);
+    e.step([0.0, 0.5, 1.0]).expect("step");
+    let mut mask = [9f32; 3];
+    assert!(!e.decided(&mut mask));
+    assert_eq!(mask, [9.0; 3]);
+}
+
+#[test]
 fn gd_score_without_candidates_flies_to_the_centre() {
     let idle = EnvConfig {
         arrival_prob: 0.0,

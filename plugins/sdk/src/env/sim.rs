@@ -167,6 +167,9 @@ pub struct UavMecEnv {
     last_heading: f64,
     /// The GD `action: gd-speed` flies to (module `gd_action`).
     gd_target: Option<usize>,
+    /// Under `action: gd-score`, the candidates whose scores the last slot's pick compared
+    /// (empty when it kept its target, or had fewer than two candidates to choose from).
+    picked_from: Vec<usize>,
     /// `tour_pos[i]`: GD i's place in the episode's closed tour, for `gd_rank: tour` (built at
     /// each reset from the UAV's start; empty under the other ranks).
     tour_pos: Vec<usize>,
@@ -214,6 +217,7 @@ impl UavMecEnv {
             min_move_m,
             last_heading: 0.0,
             gd_target: None,
+            picked_from: Vec::with_capacity(n),
             tour_pos: Vec::new(),
             scheduler,
             gd_pos: gd_pos.into(),
@@ -272,6 +276,7 @@ impl UavMecEnv {
         self.start = self.uav;
         self.last_heading = 0.0;
         self.gd_target = None;
+        self.picked_from.clear();
         if self.cfg.action_mode() == ActionMode::GdSpeed && self.cfg.gd_rank_mode() == GdRank::Tour
         {
             let order = geometry::closed_tour(&self.gd_pos, self.start);
@@ -536,6 +541,27 @@ impl UavMecEnv {
         self.step_with([0.0, action[n], action[n + 1]], Some(&action[..n]))
     }
 
+    /// Which components of the last slot's action decided anything (docs/env-model.md
+    /// section 4, "Which scores decide"): under `action: gd-score`, writes 1 into `mask` for
+    /// the scores of the candidates that the slot's pick compared, and for the speed and alpha,
+    /// and 0 for every other score (a target kept under `on-arrival`, a GD that was no
+    /// candidate, a pick from one candidate or none: changing those scores changes nothing),
+    /// and returns true. Under the other actions it returns false and leaves `mask` as it is
+    /// (every component counts). `mask` holds [`EnvConfig::act_dim`] values.
+    pub fn decided(&self, mask: &mut [f32]) -> bool {
+        if self.cfg.action_mode() != ActionMode::GdScore {
+            return false;
+        }
+        let n = self.gd_pos.len();
+        mask.fill(0.0);
+        for &i in &self.picked_from {
+            mask[i] = 1.0;
+        }
+        mask[n] = 1.0;
+        mask[n + 1] = 1.0;
+        true
+    }
+
     /// [`step`](Self::step), with `scores` the GDs' scores under `action: gd-score`.
     fn step_with(
         &mut self,
@@ -633,9 +659,16 @@ impl UavMecEnv {
                 a[0],
                 &self.tour_pos,
             ),
-            Some(s) => gd_action::target_with(&mut self.eligible, self.gd_target, mode, |c| {
-                gd_action::by_score(c, s)
-            }),
+            Some(s) => {
+                let from = &mut self.picked_from;
+                from.clear();
+                gd_action::target_with(&mut self.eligible, self.gd_target, mode, |c| {
+                    if c.len() > 1 {
+                        from.extend(c.iter().map(|x| x.2));
+                    }
+                    gd_action::by_score(c, s)
+                })
+            }
         };
         let to = self
             .gd_target
