@@ -53,19 +53,25 @@ def tour_points(r):
     return pts
 
 
-def hv_fraction(r):
-    """The record's HV fraction of its feasible box; computed here (the 2-D sweep of
-    docs/algorithms.md) for a record appended before its run ended, which lacks it."""
-    if r.get("hv_fraction") is not None:
-        return r["hv_fraction"]
-    b1, b2 = r["feasible_box"]
-    pts = sorted(p for p in front_of(r) if p[0] < b1 and p[1] < b2)
+def hv_of(points, box):
+    """The 2-D hypervolume of `points` (minimised) in the box [0, box], as a fraction of it (the
+    2-D sweep of docs/algorithms.md)."""
+    b1, b2 = box
+    pts = sorted(p for p in points if p[0] < b1 and p[1] < b2)
     hv, prev2 = 0.0, b2
     for f1, f2 in pts:  # rising f1: each point adds the slab below the lowest f2 so far
         if f2 < prev2:
             hv += (b1 - f1) * (prev2 - f2)
             prev2 = f2
     return hv / (b1 * b2)
+
+
+def hv_fraction(r):
+    """The record's HV fraction of its feasible box; computed here for a record appended before
+    its run ended, which lacks it."""
+    if r.get("hv_fraction") is not None:
+        return r["hv_fraction"]
+    return hv_of(front_of(r), r["feasible_box"])
 
 
 def front_of(r):

@@ -14,7 +14,6 @@ TRACES holds `<scenario>-seed<S>-<end>.csv` (and `.gds.csv`) from `bench trace`,
 `uniform-seed1-delay.csv`; the figure draws each next to the tour's path of its record.
 """
 import csv
-import json
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -23,46 +22,13 @@ import matplotlib
 
 matplotlib.use("svg")
 import matplotlib.pyplot as plt  # noqa: E402
+from fronts_study import front_of, hv_fraction, hv_of, records  # noqa: E402 (this folder)
 
 matplotlib.rcParams["svg.hashsalt"] = "mecbench"  # stable ids: the committed SVGs diff cleanly
 OUT = Path(__file__).resolve().parent.parent / "docs" / "figures" / "route"
 HEURISTICS = ["tour", "fixed oldest", "fixed nearest", "fixed tour"]
 LEARNED = ["EMO-PPO-SA set", "EMO-PPO-SA set all", "EMO-PPO-SA velocity", "EMO-PPO-SA gd tour"]
 SCENARIOS = {"uniform": "", "uneven": "uneven "}
-
-
-def records(folder):
-    out = []
-    with open(Path(folder) / "runs.jsonl") as f:
-        for line in f:
-            line = line.strip()
-            if line:
-                r = json.loads(line)
-                if r.get("status", "ok") in ("ok", "Ok", "done"):
-                    out.append(r)
-    return out
-
-
-def hv_of(points, box):
-    """The 2-D hypervolume of `points` (minimised) in the box [0, box], as a fraction of it."""
-    b1, b2 = box
-    pts = sorted(p for p in points if p[0] < b1 and p[1] < b2)
-    hv, prev2 = 0.0, b2
-    for f1, f2 in pts:
-        if f2 < prev2:
-            hv += (b1 - f1) * (prev2 - f2)
-            prev2 = f2
-    return hv / (b1 * b2)
-
-
-def front_of(r):
-    return [m["objectives"] for m in r["front"]]
-
-
-def hv_fraction(r):
-    if r.get("hv_fraction") is not None:
-        return r["hv_fraction"]
-    return hv_of(front_of(r), r["feasible_box"])
 
 
 def curve(r):

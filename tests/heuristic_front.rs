@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{bench, run_suite, suite_in_tempdir, text};
+use common::{bench, run_suite, suite_in_tempdir, text, validate_refuses};
 use mecbench::results::CellRecord;
 use std::path::Path;
 
@@ -193,10 +193,7 @@ fn validate_error(learner: &str) -> String {
     let yaml = format!(
         "name: bad\nseeds: [1]\nenv: {{gds: 3, slots: 20}}\nmethods:\n  - {{name: g, learner: {learner}, scheduler: {{kind: fcfs}}}}\n"
     );
-    let (_tmp, suite) = suite_in_tempdir(&yaml);
-    let o = bench(&["validate", suite.to_str().expect("utf8")]);
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stdout));
-    text(&o.stderr)
+    validate_refuses(&yaml)
 }
 
 #[test]

@@ -55,6 +55,21 @@ fn rows(file: &Path, header: &str) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// `bench trace OUT --method emo-ppo --seed 1 EXTRA...`.
+fn trace_ppo(out: &Path, extra: &[&str]) -> Ran {
+    let mut args = vec!["trace", s(out), "--method", "emo-ppo", "--seed", "1"];
+    args.extend_from_slice(extra);
+    bench_ran(&args)
+}
+
+/// The lowest value of objective `k` over `rec`'s front.
+fn lowest(rec: &CellRecord, k: usize) -> f64 {
+    rec.front
+        .iter()
+        .map(|m| m.objectives[k])
+        .fold(f64::INFINITY, f64::min)
+}
+
 #[test]
 fn a_front_member_flown_again_gives_its_recorded_objectives() {
     let (tmp, out, ran) = run_in_tempdir(TINY, &[]);
@@ -73,20 +88,7 @@ fn a_front_member_flown_again_gives_its_recorded_objectives() {
     let slots = cell.env.slots;
 
     let csv = tmp.path().join("m0.csv");
-    let ran = bench_ran(&[
-        "trace",
-        s(&out),
-        "--method",
-        "emo-ppo",
-        "--seed",
-        "1",
-        "--member",
-        "0",
-        "--episode",
-        "0",
-        "--out",
-        s(&csv),
-    ]);
+    let ran = trace_ppo(&out, &["--member", "0", "--episode", "0", "--out", s(&csv)]);
     assert_eq!(ran.code, Some(0), "{ran}");
     // One evaluation episode: the member's objectives are its episode 0's.
     let m0 = &rec.front[0].objectives;
@@ -118,18 +120,15 @@ fn a_front_member_flown_again_gives_its_recorded_objectives() {
     // The balanced member's path is the record's trajectory, bit for bit.
     let b = rec.balanced.expect("balanced");
     let csv = tmp.path().join("balanced.csv");
-    let ran = bench_ran(&[
-        "trace",
-        s(&out),
-        "--method",
-        "emo-ppo",
-        "--seed",
-        "1",
-        "--policy",
-        rec.front[b].policy.as_deref().expect("policy"),
-        "--out",
-        s(&csv),
-    ]);
+    let ran = trace_ppo(
+        &out,
+        &[
+            "--policy",
+            rec.front[b].policy.as_deref().expect("policy"),
+            "--out",
+            s(&csv),
+        ],
+    );
     assert_eq!(ran.code, Some(0), "{ran}");
     assert!(ran.out.contains("matches the path: yes"), "{ran}");
     let path: Vec<[f64; 2]> = rows(&csv, "slot,x_m,y_m")
@@ -139,42 +138,23 @@ fn a_front_member_flown_again_gives_its_recorded_objectives() {
     assert_eq!(path, rec.trajectory);
 
     // The default is the delay end (the lowest f1), `energy` the lowest f2.
-    let ran = bench_ran(&[
-        "trace",
-        s(&out),
-        "--method",
-        "emo-ppo",
-        "--seed",
-        "1",
-        "--out",
-        s(&tmp.path().join("d.csv")),
-    ]);
+    let ran = trace_ppo(&out, &["--out", s(&tmp.path().join("d.csv"))]);
     assert_eq!(ran.code, Some(0), "{ran}");
-    let min_f1 = rec
-        .front
-        .iter()
-        .map(|m| m.objectives[0])
-        .fold(f64::INFINITY, f64::min);
-    assert_eq!(f1_f2(&ran, "recorded objectives")[0], min_f1, "{ran}");
-    let ran = bench_ran(&[
-        "trace",
-        s(&out),
-        "--method",
-        "emo-ppo",
-        "--seed",
-        "1",
-        "--member",
-        "energy",
-        "--out",
-        s(&tmp.path().join("e.csv")),
-    ]);
+    assert_eq!(
+        f1_f2(&ran, "recorded objectives")[0],
+        lowest(&rec, 0),
+        "{ran}"
+    );
+    let ran = trace_ppo(
+        &out,
+        &["--member", "energy", "--out", s(&tmp.path().join("e.csv"))],
+    );
     assert_eq!(ran.code, Some(0), "{ran}");
-    let min_f2 = rec
-        .front
-        .iter()
-        .map(|m| m.objectives[1])
-        .fold(f64::INFINITY, f64::min);
-    assert_eq!(f1_f2(&ran, "recorded objectives")[1], min_f2, "{ran}");
+    assert_eq!(
+        f1_f2(&ran, "recorded objectives")[1],
+        lowest(&rec, 1),
+        "{ran}"
+    );
 
     // Bad input: each refused with exit 2, naming what is wrong.
     let o = s(&out);
@@ -192,33 +172,10 @@ fn a_front_member_flown_again_gives_its_recorded_objectives() {
         "0",
     ])
     .says_on_stderr(2, &["trace re-flies learned policies", "greedy-tour"]);
-    bench_ran(&[
-        "trace",
-        o,
-        "--method",
-        "emo-ppo",
-        "--seed",
-        "1",
-        "--episode",
-        "1",
-    ])
-    .says_on_stderr(2, &["--episode 1"]);
+    trace_ppo(&out, &["--episode", "1"]).says_on_stderr(2, &["--episode 1"]);
     let k = rec.front.len().to_string();
-    bench_ran(&[
-        "trace", o, "--method", "emo-ppo", "--seed", "1", "--member", &k,
-    ])
-    .says_on_stderr(2, &["--member"]);
-    bench_ran(&[
-        "trace",
-        o,
-        "--method",
-        "emo-ppo",
-        "--seed",
-        "1",
-        "--policy",
-        "policies/x",
-    ])
-    .says_on_stderr(2, &["--policy policies/x"]);
+    trace_ppo(&out, &["--member", &k]).says_on_stderr(2, &["--member"]);
+    trace_ppo(&out, &["--policy", "policies/x"]).says_on_stderr(2, &["--policy policies/x"]);
     let missing = tmp.path().join("missing");
     bench_ran(&["trace", s(&missing), "--method", "emo-ppo", "--seed", "1"])
         .says_on_stderr(2, &["missing", "no such results directory"]);

@@ -101,6 +101,15 @@ pub fn suite_in_tempdir(yaml: &str) -> (tempfile::TempDir, PathBuf) {
     (tmp, suite)
 }
 
+/// `bench validate` on `yaml` (in a temporary directory), which must refuse it (exit 2): its
+/// stderr.
+pub fn validate_refuses(yaml: &str) -> String {
+    let (_tmp, suite) = suite_in_tempdir(yaml);
+    let o = bench(&["validate", suite.to_str().expect("utf8")]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stdout));
+    text(&o.stderr)
+}
+
 /// `bench run SUITE --out OUT --quiet EXTRA...`.
 pub fn run_into(suite: &Path, out: &Path, extra: &[&str]) -> Output {
     let mut args = vec!["run", s(suite), "--out", s(out), "--quiet"];

@@ -352,51 +352,40 @@ fn renaming_the_gds_renames_the_set_policys_scores() {
 fn the_set_policy_learns_to_pick_the_gd_the_reward_asks_for() {
     // SetPick rewards the GD with the largest first feature: chance picks it 1 time in 4;
     // the optimum every time. PPO's set policy, trained on the first objective alone.
-    let gds = 4;
-    let f = crate::testutil::set_pick(gds);
-    let ppo = Ppo {
-        steps_per_iter: 512,
-        num_envs: 4,
-        hidden: vec![32, 32],
-        learning_rate: 3e-3,
-        policy: crate::ppo::PolicyShape::Set,
-        ..Ppo::default()
-    };
-    let mut a = agent(&ppo, &[1.0, 0.0], 5, false, &f);
+    let f = crate::testutil::set_pick(4);
+    let mut a = agent(&pick_ppo(), &[1.0, 0.0], 5, false, &f);
     let mut envs = VecEnv::new(&f, a.num_envs(), 2);
     a.train(&mut envs, 30).expect("trains");
-    let mut env = f();
-    let (od, ad) = (env.obs_dim(), env.act_dim());
-    let (mut obs, mut r) = (vec![0f32; od], vec![0f64; 2]);
-    let (mut hits, mut steps) = (0.0, 0);
-    for ep in 0..25 {
-        env.reset(1000 + ep, &mut obs);
-        loop {
-            let x = act(a.as_mut(), &obs, ad);
-            let done = env.step(&x, &mut obs, &mut r);
-            hits += r[0];
-            steps += 1;
-            if done {
-                break;
-            }
-        }
-    }
-    let rate = hits / f64::from(steps);
-    eprintln!("the set policy picks the right GD in {rate:.3} of {steps} steps");
+    let rate = pick_rate(a.as_mut(), &f, 1, 25);
+    eprintln!("the set policy picks the right GD in {rate:.3} of the steps");
     assert!(
         rate >= 0.8,
         "picked the right GD in {rate} of the steps (chance: 0.25)"
     );
 }
 
-/// The hit rate of `a`'s deterministic policy on 50 episodes of `f` (SetPick): the first
-/// objective summed over the steps where the pick counts, over those steps' number.
-fn pick_rate(a: &mut dyn Agent, f: &EnvFactory, every: usize) -> f64 {
+/// The set policy that learns SetPick: PPO's, hidden [32, 32], 512 steps an iteration on 4
+/// copies, learning rate 3e-3.
+fn pick_ppo() -> Ppo {
+    Ppo {
+        steps_per_iter: 512,
+        num_envs: 4,
+        hidden: vec![32, 32],
+        learning_rate: 3e-3,
+        policy: crate::ppo::PolicyShape::Set,
+        ..Ppo::default()
+    }
+}
+
+/// The hit rate of `a`'s deterministic policy on `episodes` episodes of `f` (SetPick, its pick
+/// counting every `every` steps): the first objective summed over the steps where the pick
+/// counts, over those steps' number.
+fn pick_rate(a: &mut dyn Agent, f: &EnvFactory, every: usize, episodes: u64) -> f64 {
     let mut env = f();
     let (od, ad) = (env.obs_dim(), env.act_dim());
     let (mut obs, mut r) = (vec![0f32; od], vec![0f64; 2]);
     let (mut hits, mut picks) = (0.0, 0);
-    for ep in 0..50 {
+    for ep in 0..episodes {
         env.reset(1000 + ep, &mut obs);
         for t in 0.. {
             let x = act(a, &obs, ad);
@@ -419,24 +408,16 @@ fn the_decided_log_density_learns_picks_that_count_one_step_in_four() {
     // out; the set policy learns the pick on both backends.
     let (gds, every) = (4, 4);
     let f = crate::testutil::sparse_set_pick(gds, every);
-    let ppo = Ppo {
-        steps_per_iter: 512,
-        num_envs: 4,
-        hidden: vec![32, 32],
-        learning_rate: 3e-3,
-        policy: crate::ppo::PolicyShape::Set,
-        log_density: crate::ppo::LogDensity::Decided,
-        ..Ppo::default()
-    };
     for backend in [Backend::Cpu, Backend::Torch] {
         let ppo = Ppo {
             backend,
-            ..ppo.clone()
+            log_density: crate::ppo::LogDensity::Decided,
+            ..pick_ppo()
         };
         let mut a = agent(&ppo, &[1.0, 0.0], 5, false, &f);
         let mut envs = VecEnv::new(&f, a.num_envs(), 2);
         a.train(&mut envs, 40).expect("trains");
-        let rate = pick_rate(a.as_mut(), &f, every);
+        let rate = pick_rate(a.as_mut(), &f, every, 50);
         eprintln!("{backend:?}: the right GD in {rate:.3} of the picks that count");
         assert!(rate >= 0.8, "{backend:?}: {rate} (chance: 0.25)");
     }

@@ -239,14 +239,18 @@ fn set_cfg() -> EnvConfig {
 
 #[test]
 fn gd_set_rows_by_hand() {
-    let mut e = placed(
-        set_cfg(),
-        [500.0, 500.0],
-        &[[590.0, 500.0], [500.0, 450.0], [900.0, 900.0]],
-    );
     // Three slots later (without a step: the heads stay those of t = 0): ages 3 / 300.
-    e.slot = 3;
-    e.gds.clear_gd(2);
+    let three = |cfg| {
+        let mut e = placed(
+            cfg,
+            [500.0, 500.0],
+            &[[590.0, 500.0], [500.0, 450.0], [900.0, 900.0]],
+        );
+        e.slot = 3;
+        e.gds.clear_gd(2);
+        e
+    };
+    let e = three(set_cfg());
     let mut obs = vec![0f32; e.obs_dim()];
     assert_eq!(obs.len(), 5 + 2 * 3 + 4 + 6 * 3);
     e.observe(&mut obs);
@@ -280,13 +284,7 @@ fn gd_set_rows_by_hand() {
         },
         ..set_cfg()
     };
-    let mut f = placed(
-        both,
-        [500.0, 500.0],
-        &[[590.0, 500.0], [500.0, 450.0], [900.0, 900.0]],
-    );
-    f.slot = 3;
-    f.gds.clear_gd(2);
+    let f = three(both);
     let mut obs2 = vec![0f32; f.obs_dim()];
     assert_eq!(obs2.len(), 5 + 4 * 3 + 4 + 6 * 3);
     f.observe(&mut obs2);
